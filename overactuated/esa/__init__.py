@@ -1,0 +1,1 @@
+"""Eigenstructure assignment (thesis chapter II)."""

@@ -1,0 +1,166 @@
+"""Argument checks shared by every module.
+
+Each check takes the argument's public name so that the message of the raised
+exception (from :mod:`overactuated.errors`) names it, says what was expected
+and what was given.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import (
+    NonFiniteError,
+    NotPositiveDefiniteError,
+    ShapeError,
+    SpectrumError,
+    describe,
+)
+
+
+def as_matrix(name: str, value, *, rows: int | None = None, cols: int | None = None,
+              square: bool = False, allow_sparse: bool = False, dtype=float):
+    """Return ``value`` as a finite 2-D array (or sparse matrix if allowed).
+
+    Raises
+    ------
+    ShapeError
+        If ``value`` is not 2-D or its size differs from ``rows``/``cols``/square.
+    NonFiniteError
+        If it holds NaN or Inf.
+    """
+    if allow_sparse and sp.issparse(value):
+        mat = sp.csr_matrix(value, dtype=dtype)
+        data = mat.data
+    else:
+        try:
+            mat = np.asarray(value, dtype=dtype)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"{name} must be a numeric matrix; got {describe(value)}") from exc
+        data = mat
+    if mat.ndim != 2:
+        raise ShapeError(f"{name} must be a 2-D matrix; got {describe(mat)}")
+    r, c = mat.shape
+    if square and r != c:
+        raise ShapeError(f"{name} must be square; got shape {mat.shape}")
+    if rows is not None and r != rows:
+        raise ShapeError(f"{name} must have {rows} rows; got shape {mat.shape}")
+    if cols is not None and c != cols:
+        raise ShapeError(f"{name} must have {cols} columns; got shape {mat.shape}")
+    if not np.all(np.isfinite(data)):
+        raise NonFiniteError(f"{name} must be finite; it holds NaN or Inf")
+    return mat
+
+
+def as_vector(name: str, value, *, size: int | None = None, dtype=float) -> np.ndarray:
+    """Return ``value`` as a finite 1-D array of the given size."""
+    try:
+        vec = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a numeric vector; got {describe(value)}") from exc
+    if vec.ndim == 0:
+        vec = vec.reshape(1)
+    if vec.ndim != 1:
+        raise ShapeError(f"{name} must be a 1-D vector; got {describe(vec)}")
+    if size is not None and vec.size != size:
+        raise ShapeError(f"{name} must have {size} entries; got {vec.size}")
+    if not np.all(np.isfinite(vec)):
+        raise NonFiniteError(f"{name} must be finite; it holds NaN or Inf")
+    return vec
+
+
+def check_spd(name: str, mat, *, rtol: float = 1e-10) -> np.ndarray:
+    """Check that a dense or sparse matrix is symmetric positive definite.
+
+    Symmetry is checked to ``rtol`` relative to the largest entry; definiteness
+    by a Cholesky factorisation (dense) or the smallest eigenvalue (sparse).
+    Returns the matrix, symmetrised.
+    """
+    scale = abs(mat).max() if mat.size else 1.0
+    asym = abs(mat - mat.T).max() if mat.size else 0.0
+    if asym > rtol * max(scale, 1e-300):
+        raise NotPositiveDefiniteError(
+            f"{name} must be symmetric positive definite; it is not symmetric "
+            f"(max |{name} - {name}^T| = {asym:.3g}, max |{name}| = {scale:.3g})")
+    if sp.issparse(mat):
+        sym = (mat + mat.T) * 0.5
+        from scipy.sparse.linalg import eigsh
+
+        n = sym.shape[0]
+        if n <= 200:
+            lam_min = float(np.linalg.eigvalsh(sym.toarray())[0])
+        else:
+            lam_min = float(eigsh(sym, k=1, which="SA", return_eigenvectors=False)[0])
+        if not lam_min > 0:
+            raise NotPositiveDefiniteError(
+                f"{name} must be symmetric positive definite; its smallest eigenvalue is {lam_min:.3g}")
+        return sp.csr_matrix(sym)
+    sym = 0.5 * (mat + mat.T)
+    try:
+        np.linalg.cholesky(sym)
+    except np.linalg.LinAlgError:
+        lam_min = float(np.linalg.eigvalsh(sym)[0])
+        raise NotPositiveDefiniteError(
+            f"{name} must be symmetric positive definite; its smallest eigenvalue is {lam_min:.3g}"
+        ) from None
+    return sym
+
+
+def as_poles(name: str, value, *, count: int, tol: float = 1e-10) -> np.ndarray:
+    """Return ``value`` as a complex vector of ``count`` poles closed under conjugation.
+
+    Poles whose imaginary part is below ``tol`` relative to their modulus are made
+    exactly real; conjugate partners are made exact conjugates.
+
+    Raises
+    ------
+    SpectrumError
+        Wrong count, or a complex pole without its conjugate.
+    NonFiniteError
+        NaN or Inf.
+    """
+    try:
+        poles = np.asarray(value, dtype=complex).ravel()
+    except (TypeError, ValueError) as exc:
+        raise SpectrumError(f"{name} must be numbers; got {describe(value)}") from exc
+    if not np.all(np.isfinite(poles)):
+        raise NonFiniteError(f"{name} must be finite; it holds NaN or Inf")
+    if poles.size != count:
+        raise SpectrumError(f"{name} must hold {count} poles; got {poles.size}")
+    poles = poles.copy()
+    scale = np.maximum(np.abs(poles), 1.0)
+    real = np.abs(poles.imag) <= tol * scale
+    poles[real] = poles[real].real
+    unmatched = list(np.flatnonzero(~real))
+    while unmatched:
+        i = unmatched.pop(0)
+        target = np.conj(poles[i])
+        if not unmatched:
+            raise SpectrumError(
+                f"{name} must be closed under complex conjugation; {poles[i]:.6g} has no conjugate")
+        dist = np.abs(poles[unmatched] - target)
+        k = int(np.argmin(dist))
+        if dist[k] > 1e-8 * scale[i]:
+            raise SpectrumError(
+                f"{name} must be closed under complex conjugation; {poles[i]:.6g} has no conjugate")
+        j = unmatched.pop(k)
+        poles[j] = np.conj(poles[i])
+    return poles
+
+
+def conjugate_pairs(poles: np.ndarray) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Split poles (closed under conjugation) into real ones and conjugate pairs.
+
+    Returns the indices of the real poles and a list of ``(i, j)`` index pairs with
+    ``Im poles[i] > 0`` and ``poles[j] == conj(poles[i])``.
+    """
+    real_idx = np.flatnonzero(poles.imag == 0)
+    pairs = []
+    used = set()
+    for i in np.flatnonzero(poles.imag > 0):
+        cands = [j for j in np.flatnonzero(poles.imag < 0) if j not in used]
+        j = min(cands, key=lambda k: abs(poles[k] - np.conj(poles[i])))
+        used.add(j)
+        pairs.append((int(i), int(j)))
+    return real_idx, pairs

@@ -1,0 +1,63 @@
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from overactuated import LinearSystem, MechanicalSystem
+from overactuated.errors import NonFiniteError, NotPositiveDefiniteError, ShapeError
+from overactuated.systems import as_linear_pair
+
+
+def test_linear_system_shapes_and_errors():
+    sys = LinearSystem(np.eye(2), np.ones((2, 3)))
+    assert (sys.n_states, sys.n_inputs) == (2, 3)
+    with pytest.raises(ShapeError, match="A must be square"):
+        LinearSystem(np.ones((2, 3)), np.ones((2, 1)))
+    with pytest.raises(ShapeError, match="B must have 2 rows"):
+        LinearSystem(np.eye(2), np.ones((3, 1)))
+    with pytest.raises(NonFiniteError, match="A must be finite"):
+        LinearSystem(np.array([[np.nan, 0], [0, 1]]), np.ones((2, 1)))
+    with pytest.raises(NonFiniteError, match="B must be finite"):
+        LinearSystem(np.eye(2), np.array([[np.inf], [0]]))
+
+
+def test_mechanical_to_linear_matches_eigenvalues():
+    rng = np.random.default_rng(1)
+    n, m = 4, 5
+    X = rng.standard_normal((n, n))
+    M = X @ X.T + n * np.eye(n)
+    K = rng.standard_normal((n, n))
+    C = rng.standard_normal((n, n))  # asymmetric damping allowed
+    B = rng.standard_normal((n, m))
+    sys = MechanicalSystem(M, C, K, B).to_linear()
+    assert sys.A.shape == (2 * n, 2 * n) and sys.B.shape == (2 * n, m)
+    # Eigenvalues of the companion form solve det(M s^2 + C s + K) = 0.
+    for s in np.linalg.eigvals(sys.A):
+        sv = np.linalg.svd(M * s**2 + C * s + K, compute_uv=False)
+        assert sv[-1] / sv[0] < 1e-10
+    np.testing.assert_allclose(sys.B[n:], np.linalg.solve(M, B), rtol=1e-12)
+    np.testing.assert_array_equal(sys.B[:n], 0)
+
+
+def test_mechanical_validation():
+    I = np.eye(2)
+    with pytest.raises(NotPositiveDefiniteError, match="M must be symmetric positive definite"):
+        MechanicalSystem(np.diag([1.0, -1.0]), None, I, I)
+    with pytest.raises(NotPositiveDefiniteError, match="not symmetric"):
+        MechanicalSystem(np.array([[2.0, 1.0], [0.0, 2.0]]), None, I, I)
+    with pytest.raises(ShapeError, match="K must have 2 rows"):
+        MechanicalSystem(I, None, np.eye(3), I)
+    with pytest.raises(NonFiniteError, match="C must be finite"):
+        MechanicalSystem(I, np.full((2, 2), np.nan), I, I)
+    s = MechanicalSystem(sp.identity(3, format="csr"), None, sp.identity(3) * 2, np.ones((3, 1)))
+    assert s.is_sparse and s.C.shape == (3, 3)
+    np.testing.assert_allclose(s.to_linear().A[3:, :3], -2 * np.eye(3))
+
+
+def test_statespace_accepted():
+    control = pytest.importorskip("control")
+    ss = control.ss(np.diag([1.0, 2.0]), np.ones((2, 3)), np.eye(2), np.zeros((2, 3)))
+    A, B = as_linear_pair(ss)
+    np.testing.assert_array_equal(A, np.diag([1.0, 2.0]))
+    assert B.shape == (2, 3)
+    with pytest.raises(ShapeError, match="LinearSystem or a control.StateSpace"):
+        as_linear_pair(np.eye(2))
