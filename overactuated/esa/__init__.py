@@ -1,1 +1,36 @@
-"""Eigenstructure assignment (thesis chapter II)."""
+"""Eigenstructure assignment (thesis chapter II).
+
+Public entry points (imported lazily, so ``import overactuated.esa`` stays cheap):
+
+- :func:`assign`: first-order EsA, ``u = -K x``, closed loop ``A - B K``
+  (exact with kappa = 1 when rank(B) = n; allowable-subspace modes otherwise).
+- :func:`assign_second_order`: partial EsA for ``M q'' + C q' + K q = B u``.
+- :func:`poles_from`: 2n poles from natural frequencies and damping ratios.
+- :func:`patel_toda_bound`: the Patel-Toda robustness bound (Thm II.1).
+- :func:`gain_lower_bound`: a convex lower bound on ``||K||_F`` over orthonormal targets.
+"""
+
+from importlib import import_module
+
+_WHERE = {
+    "assign": "first_order",
+    "AssignmentResult": "first_order",
+    "assign_second_order": "second_order",
+    "SecondOrderAssignment": "second_order",
+    "poles_from": "second_order",
+    "patel_toda_bound": "robustness",
+    "gain_lower_bound": "bounds",
+    "minimize_orthogonal": "orthogonal",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        return getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__
