@@ -6,8 +6,8 @@ The weighted minimum-norm right inverse (thesis eq. 2.12, DESIGN.md):
 
 with ``W`` symmetric positive definite (default identity). For ``B`` of full row
 rank ``n``, ``u = B_W^+ y`` is the solution of ``B u = y`` that minimises
-``u^T W^{-1} u``. It is computed with a Cholesky solve of ``B W B^T``, never an
-explicit inverse. This is the one place in the library that computes it.
+``u^T W^{-1} u``. It is computed from a QR factorisation of ``(B L)^T`` (``W = L L^T``),
+never an explicit inverse or the normal equations. This is the one place in the library that computes it.
 """
 
 from __future__ import annotations
@@ -57,23 +57,26 @@ def weighted_solve(B, Y, weight=None, *, rcond: float = 1e-12) -> np.ndarray:
     """Return ``B_W^+ Y = W B^T (B W B^T)^{-1} Y`` without forming an inverse.
 
     ``Y`` is (n,) or (n, k). See :func:`weighted_pinv`.
+
+    With ``W = L L^T`` (Cholesky) and ``C = B L``, ``B_W^+ = L C^T (C C^T)^{-1}
+    = L Q R^{-T}`` where ``C^T = Q R`` is a thin QR factorisation. Working with
+    ``C`` rather than ``B W B^T`` keeps the condition number of ``B`` instead of
+    squaring it (one triangular solve, no normal equations).
     """
     B = np.asarray(B, dtype=float)
     n, m = B.shape
     W = check_weight(weight, m)
-    WBt = B.T if W is None else W @ B.T
-    G = B @ WBt
-    G = 0.5 * (G + G.T)
-    try:
-        c, low = sla.cho_factor(G, lower=True, check_finite=False)
-    except np.linalg.LinAlgError:
-        raise RankError(f"B must have full row rank {n}; B W B^T is not positive definite") from None
-    d = np.diag(c)
-    if n and (d.min() / d.max()) ** 2 < rcond:
+    L = None if W is None else np.linalg.cholesky(W)
+    C = B if L is None else B @ L
+    Q, R = sla.qr(C.T, mode="economic", check_finite=False)
+    d = np.abs(np.diag(R))
+    if n and (d.max() == 0 or (d.min() / d.max()) ** 2 < rcond):
+        ratio = 0.0 if d.max() == 0 else (d.min() / d.max()) ** 2
         raise RankError(
             f"B must have full row rank {n}; B W B^T has reciprocal condition "
-            f"number about {(d.min() / d.max()) ** 2:.2e} < {rcond:g}")
-    return WBt @ sla.cho_solve((c, low), Y, check_finite=False)
+            f"number about {ratio:.2e} < {rcond:g}")
+    X = Q @ sla.solve_triangular(R, Y, trans="T", check_finite=False)
+    return X if L is None else L @ X
 
 
 def orthonormal_columns(X: np.ndarray) -> np.ndarray:

@@ -15,12 +15,21 @@ The Cayley map misses rotations with an eigenvalue -1 and distorts far from
 ``S = 0``, so the anchor is moved to the current point after each L-BFGS run
 until a run makes no progress. Cayley keeps ``det Q = det Q0``; the two
 components of O(n) are reached through the starting points.
+
+With a Euclidean Hessian-vector product ``hess(Q, V)`` the optimiser is instead
+a Riemannian trust-region Newton method (Absil, Baker and Gallivan 2007) with
+the second-order retraction ``Q cayley(X / 2)`` (= ``Q expm(X)`` to second
+order) and a truncated, optionally preconditioned, Steihaug-Toint CG inner
+solver. In the chart ``X -> f(Q expm(X))`` (X skew) the gradient is
+``skew(Q^T G)`` and the Hessian ``skew(Q^T H_E[Q X]) - skew((Q^T G X + X Q^T G) / 2)``.
+Newton steps converge quadratically where L-BFGS crawls on badly scaled
+problems (e.g. minimum-gain targets with widely spread poles).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -73,6 +82,8 @@ def minimize_orthogonal(
     maxiter: int = 3000,
     rtol: float = 1e-12,
     rounds: int = 20,
+    hess: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    precond: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> OrthogonalOptimum:
     """Minimise ``fun`` over orthogonal matrices from several starting points.
 
@@ -89,6 +100,17 @@ def minimize_orthogonal(
         ``rtol * max(1, |f|)``.
     rounds : int
         Maximum re-anchorings per start.
+    hess : callable, optional
+        ``hess(Q, V) -> H_E[V]``: the Euclidean Hessian of ``f`` at ``Q`` applied
+        to ``V`` (n x n). If given, the trust-region Newton method is used (with
+        ``maxiter`` outer iterations per start; ``rounds`` is ignored) and a start
+        stops when the Riemannian gradient norm falls below
+        ``1e-3 sqrt(rtol) max(1, |f|)`` or a step improves ``f`` by less than
+        ``rtol * max(1, |f|)`` with the model predicting no more.
+    precond : callable, optional
+        With ``hess``: ``precond(Q) -> D``, an n x n array of positive numbers,
+        an estimate of the diagonal of the Hessian in the skew coordinates at
+        ``Q`` (``X_ij -> D_ij X_ij``); the inner CG is preconditioned with it.
 
     Returns
     -------
@@ -96,6 +118,9 @@ def minimize_orthogonal(
         The best point over all starts (never worse than the best start).
     """
     starts = [nearest_orthogonal(np.asarray(Q0, dtype=float)) for Q0 in starts]
+    if hess is not None:
+        return _minimize_trust_region(fun, hess, precond, starts, maxiter=min(maxiter, 500),
+                                      rtol=rtol)
     n = starts[0].shape[0]
     eye = np.eye(n)
     iu = np.triu_indices(n, 1)
@@ -143,4 +168,114 @@ def minimize_orthogonal(
         final_vals.append(fQ)
         if fQ < best_f:
             best_Q, best_f = Q, fQ
+    return OrthogonalOptimum(best_Q, best_f, tuple(start_vals), tuple(final_vals), total_it)
+
+
+def _skew(X: np.ndarray) -> np.ndarray:
+    return 0.5 * (X - X.T)
+
+
+def _truncated_cg(grad, hvp, pinv, radius, *, maxinner, kappa=0.1, theta=1.0):
+    """Steihaug-Toint truncated CG for ``min <g, e> + <e, H e>/2, ||e||_P <= radius``.
+
+    Returns the step, ``H e``, and whether the boundary (or negative curvature)
+    was reached. Norms of the trust region are in the preconditioner's metric.
+    """
+    eta = np.zeros_like(grad)
+    Heta = np.zeros_like(grad)
+    r = grad
+    z = pinv(r)
+    rz = float(np.vdot(r, z))
+    d = -z
+    e_Pe, e_Pd, d_Pd = 0.0, 0.0, rz
+    r0 = np.sqrt(float(np.vdot(r, r)))
+    stop = r0 * min(kappa, r0 ** theta)
+    for _ in range(maxinner):
+        Hd = hvp(d)
+        dHd = float(np.vdot(d, Hd))
+        alpha = rz / dHd if dHd > 0 else np.inf
+        e_Pe_new = e_Pe + 2 * alpha * e_Pd + alpha * alpha * d_Pd
+        if dHd <= 0 or e_Pe_new >= radius * radius:
+            tau = (-e_Pd + np.sqrt(e_Pd * e_Pd + d_Pd * (radius * radius - e_Pe))) / d_Pd
+            return eta + tau * d, Heta + tau * Hd, True
+        eta = eta + alpha * d
+        Heta = Heta + alpha * Hd
+        e_Pe = e_Pe_new
+        r = r + alpha * Hd
+        if np.sqrt(float(np.vdot(r, r))) <= stop:
+            break
+        z = pinv(r)
+        rz_new = float(np.vdot(r, z))
+        beta = rz_new / rz
+        rz = rz_new
+        d = -z + beta * d
+        e_Pd = beta * (e_Pd + alpha * d_Pd)
+        d_Pd = rz + beta * beta * d_Pd
+    return eta, Heta, False
+
+
+def _minimize_trust_region(fun, hess, precond, starts, *, maxiter, rtol):
+    """Riemannian trust-region Newton from each start (see the module docstring)."""
+    n = starts[0].shape[0]
+    best_Q, best_f = None, np.inf
+    start_vals, final_vals, total_it = [], [], 0
+    eye = np.eye(n)
+    for Q in starts:
+        f, G = fun(Q)
+        f = float(f)
+        start_vals.append(f)
+        if n > 1:
+            radius = None
+            for _ in range(maxiter):
+                total_it += 1
+                Gt = Q.T @ G
+                grad = _skew(Gt)
+                gnorm = np.sqrt(float(np.vdot(grad, grad)))
+                if gnorm <= 1e-3 * np.sqrt(rtol) * max(1.0, abs(f)):
+                    break
+                if precond is None:
+                    def pinv(R):
+                        return R
+                else:
+                    D = np.asarray(precond(Q), dtype=float)
+                    D = 0.5 * (D + D.T)
+                    D = np.maximum(D, 1e-12 * max(D.max(), 1e-300))
+
+                    def pinv(R, D=D):
+                        return R / D
+
+                if radius is None:
+                    # the size of a preconditioned gradient step, in the trust region's metric
+                    radius = max(np.sqrt(float(np.vdot(grad, pinv(grad)))), 1e-8)
+
+                def hvp(X, Q=Q, Gt=Gt):
+                    return _skew(Q.T @ hess(Q, Q @ X)) - 0.5 * _skew(Gt @ X + X @ Gt)
+
+                eta, Heta, boundary = _truncated_cg(grad, hvp, pinv, radius,
+                                                    maxinner=max(n * (n - 1) // 2, 1))
+                model = float(np.vdot(grad, eta)) + 0.5 * float(np.vdot(eta, Heta))
+                half = 0.5 * eta
+                Qn = Q @ np.linalg.solve(eye - half, eye + half)
+                fn, Gn = fun(Qn)
+                fn = float(fn)
+                rho = (f - fn) / -model if model < 0 else -np.inf
+                if rho < 0.25:
+                    radius *= 0.25
+                elif rho > 0.75 and boundary:
+                    radius *= 2.0
+                if rho > 0.1 and fn < f:
+                    small = f - fn <= rtol * max(1.0, abs(f)) and -model <= rtol * max(1.0, abs(f))
+                    Q, f, G = Qn, fn, Gn
+                    if small:
+                        break
+                elif radius < 1e-14:
+                    break
+            Q = nearest_orthogonal(Q)
+            f = float(fun(Q)[0])
+        final_vals.append(f)
+        if f < best_f:
+            best_Q, best_f = Q, f
+    best_start = int(np.argmin(start_vals))
+    if start_vals[best_start] < best_f:
+        best_Q, best_f = starts[best_start], start_vals[best_start]
     return OrthogonalOptimum(best_Q, best_f, tuple(start_vals), tuple(final_vals), total_it)

@@ -1,0 +1,752 @@
+"""Partial eigenstructure assignment of mechanical systems (thesis section II.C).
+
+For ``M q'' + C q' + K q = B u`` with ``u = -Kp q - Kv q'`` the closed loop is
+``M q'' + (C + B Kv) q' + (K + B Kp) q = 0``. Its 2n x 2n first-order modal matrix
+has the structure of eq. 2.18: each eigenvector is ``[phi; lambda phi]``, so the
+n x n *principal sub-modal matrix* ``Phi`` (one real shape per mode) and the
+poles fix the whole eigenstructure.
+
+Assignment formula (THESIS-NOTES.md, "Conventions"; generalises eq. 2.23-2.24).
+Group the 2n poles into n modes, each a conjugate pair or a pair of real poles
+``(a, b)``. A real shape ``phi`` carries both roots of ``s^2 - (a + b) s + a b``
+exactly when ``M^-1 C_cl phi = -(a + b) phi`` and ``M^-1 K_cl phi = a b phi``, i.e.
+
+    C_cl = -M Phi diag(a + b) Phi^-1,     K_cl = M Phi diag(a b) Phi^-1,
+    Kv = B_W^+ (C_cl - C),                Kp = B_W^+ (K_cl - K).
+
+With rank(B) = n, ``B B_W^+ = I`` and both closed-loop matrices are met exactly,
+for any symmetric positive definite M, any (non-proportional, asymmetric) C and
+any K. The thesis' ``B^-1`` becomes ``B_W^+`` (m >= n, erratum 5) and its
+``Phi^T`` becomes ``Phi^-1`` (any real invertible target).
+
+Repeated poles are allowed: a pair ``(a, a)`` or two modes with the same pole
+pair are assigned by the formula above all the same (each mode pair is set by
+its own scalar polynomial). A repeated real pair makes the first-order closed
+loop defective (a 2 x 2 Jordan block): ``kappa_full`` is then infinite, the
+Patel-Toda margin 0, and numerically computed eigenvalues of the closed loop
+carry an error of order ``sqrt(eps) |a|`` that is not an assignment error.
+
+Pairing and column order
+------------------------
+Conjugate pairs form their own modes. Real poles must pair among themselves
+(2n poles closed under conjugation always hold an even number of real poles; a
+list that would leave one unpaired fails the conjugation check, and the odd
+count is re-checked as a SpectrumError). For fixed targets ("identity",
+"open-loop", a matrix) real poles are paired consecutively in the order they
+appear in ``poles`` (first with second real pole, third with fourth, ...), which
+keeps the two real poles of ``poles_from(w, zeta > 1)`` together; reorder
+``poles`` to choose another pairing. Modes are ordered by the position in
+``poles`` of their first pole, and the i-th mode goes to column i of the target.
+For "min-gain" every pairing of the real poles is tried when there are at most
+three real pairs (at most 15 pairings), otherwise three heuristic pairings (the
+given order, adjacent after sorting, outermost-inward after sorting); the
+pairing with the smallest gain wins.
+
+Minimum-gain target
+-------------------
+Over orthogonal ``Phi = Q`` (so ``Phi^-1 = Q^T`` and kappa = 1) the gains are
+``P (M Q D_p Q^T - K)`` and ``-P (M Q D_s Q^T + C)`` with ``P = B_W^+``,
+``D_p = diag(a b)``, ``D_s = diag(a + b)``. Since ``P^T W^-1 P = (B W B^T)^-1 = N``,
+
+    f(Q) = ||W^{-1/2} [Kp Kv]||_F^2 = tr(E_p^T N E_p) + tr(E_v^T N E_v),
+    E_p = M Q D_p Q^T - K,  E_v = M Q D_s Q^T + C,
+
+a quartic in Q. Its exact Euclidean gradient and Hessian-vector product
+(:func:`_gain_objective`, :func:`_gain_hessian`) drive the Riemannian
+trust-region Newton method of :func:`~overactuated.esa.orthogonal.minimize_orthogonal`,
+preconditioned by the Gauss-Newton diagonal (:func:`_gain_preconditioner`);
+plain L-BFGS crawls on this badly scaled problem (one n = 40 case: 16 000
+iterations and about 15x the time of the preconditioned Newton method). Starts: identity, "open-loop"
+in the given order, and "open-loop" with the open-loop modes matched by sorted
+frequency to the target modes sorted by ``a b`` (the exact optimum when
+``M = I``, ``N = I``, ``C = 0`` and K symmetric, by Hoffman-Wielandt). ``f`` is
+invariant under sign changes of the columns of Q, so both components of O(n)
+(det = +-1) hold the same values and one sign per start suffices.
+
+Under-actuation
+---------------
+With m < n or rank(B) < n no gain can impose both closed-loop matrices. Then
+the first-order :func:`overactuated.esa.assign` is applied to the companion
+form ``MechanicalSystem(M, C, K, B).to_linear()`` (state ``[q, q']``): poles are
+still placed, the modes are those the first-order method can reach, and the
+result has ``exact=False``. Its first-order gain ``[Kp Kv]`` acts with
+``u = -Kp q - Kv q'``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import linear_sum_assignment
+from threadpoolctl import threadpool_limits
+
+from ..errors import (
+    InputError,
+    RankError,
+    ShapeError,
+    SingularTargetError,
+    SpectrumError,
+    describe,
+)
+from ..linalg import check_weight, condition_number, weighted_pinv, weighted_solve
+from ..systems import MechanicalSystem
+from ..validation import as_matrix, as_poles, as_vector, conjugate_pairs
+from .orthogonal import minimize_orthogonal, nearest_orthogonal
+
+__all__ = [
+    "SecondOrderAssignment",
+    "assign_second_order",
+    "open_loop_target",
+    "poles_from",
+    "TARGET_MAX_CONDITION",
+]
+
+#: A user target whose (unit-column) condition number exceeds this is rejected:
+#: the closed-loop matrices would carry relative errors of about kappa * eps.
+TARGET_MAX_CONDITION = 1e10
+
+_NAMED_TARGETS = ("min-gain", "open-loop", "identity")
+
+#: Up to this many real pole pairs, min-gain tries every pairing ((2r - 1)!! <= 15).
+_BRUTE_FORCE_REAL_PAIRS = 3
+#: Screening budget (trust-region Newton steps) per pairing, and how many pairings are refined.
+_SCREEN_ITER = 8
+_REFINE = 2
+
+
+@dataclass(frozen=True, eq=False)
+class SecondOrderAssignment:
+    """Result of :func:`assign_second_order`.
+
+    Attributes
+    ----------
+    position_gain : (m, n) ndarray
+        ``Kp`` in ``u = -Kp q - Kv q'``.
+    velocity_gain : (m, n) ndarray
+        ``Kv``.
+    gain : (m, 2n) ndarray
+        ``[Kp Kv]``, the first-order gain on the state ``x = [q, q']``.
+    poles : (2n,) complex ndarray
+        Eigenvalues of the first-order closed loop, matched one to one to the
+        requested poles and listed in the requested order.
+    modes : ndarray
+        Exact case: the n x n real principal sub-modal matrix ``Phi`` assigned
+        (unit columns; column i is the mode ``pairing[i]``). Fallback (m < n):
+        the n x 2n principal rows of the first-order modes, in the order of
+        ``poles``.
+    kappa : float
+        2-norm condition number of ``modes`` (``sigma_max / sigma_min``).
+    kappa_full : float
+        2-norm condition number of the 2n x 2n first-order closed-loop modal
+        matrix with unit columns (eq. 2.18); infinite for a repeated real pair.
+    stability_margin : float
+        Patel-Toda bound (Thm II.1) of the first-order closed loop:
+        ``min(-Re lambda) / kappa_full``; not positive if the closed loop is not
+        asymptotically stable.
+    exact : bool
+        True when both closed-loop matrices, hence ``Phi`` and the poles, are
+        assigned exactly (rank(B) = n).
+    target_name : str
+        "min-gain", "open-loop", "identity", "matrix" or "first-order" (fallback).
+    gain_norm : float
+        ``||[Kp Kv]||_F``.
+    objective : float
+        The minimised norm ``||W^{-1/2} [Kp Kv]||_F`` (equals ``gain_norm`` when no
+        weight is given).
+    pairing : tuple of (int, int) or None
+        Indices into ``poles`` of the two poles of each mode (column of
+        ``modes``); None in the fallback.
+    closed_loop : MechanicalSystem
+        ``(M, C + B Kv, K + B Kp, B)``.
+    """
+
+    position_gain: np.ndarray
+    velocity_gain: np.ndarray
+    gain: np.ndarray
+    poles: np.ndarray
+    modes: np.ndarray
+    kappa: float
+    kappa_full: float
+    stability_margin: float
+    exact: bool
+    target_name: str
+    gain_norm: float
+    objective: float
+    pairing: tuple | None
+    closed_loop: MechanicalSystem
+
+
+# ---------------------------------------------------------------------------
+# poles from frequencies and damping ratios
+
+
+def poles_from(frequencies, damping) -> np.ndarray:
+    """The 2n poles of modes with natural frequencies ``w`` and damping ratios ``zeta``.
+
+    Each mode contributes the roots of ``s^2 + 2 zeta w s + w^2``:
+
+    - ``zeta < 1``: ``-zeta w + i w sqrt(1 - zeta^2)`` then its conjugate;
+    - ``zeta = 1``: the repeated real pair ``-w, -w`` (allowed in partial EsA: the
+      mode pair is assigned by formula, see the module notes);
+    - ``zeta > 1``: ``-w (zeta + sqrt(zeta^2 - 1))`` then ``-w (zeta - sqrt(zeta^2 - 1))``
+      (the second computed as ``-w / (zeta + sqrt(zeta^2 - 1))``, free of cancellation).
+
+    Parameters
+    ----------
+    frequencies : (n,) array_like
+        Natural frequencies, positive and finite (rad/s).
+    damping : float or (n,) array_like
+        Damping ratios, non-negative and finite; a scalar applies to every mode.
+
+    Returns
+    -------
+    (2n,) complex ndarray
+        Pairs in the order of ``frequencies``; the pole with positive imaginary
+        part first. For the thesis example (eq. 2.25) ``poles_from([1.44, 4.47,
+        6.92], 0.5)`` gives ``-0.72 +- 1.2471i, ...``.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, InputError
+        Wrong sizes, NaN/Inf, non-positive frequencies or negative damping.
+    """
+    w = as_vector("frequencies", frequencies)
+    if w.size == 0:
+        raise ShapeError("frequencies must hold at least one frequency; got an empty array")
+    if np.any(w <= 0):
+        raise InputError(f"frequencies must be positive; got minimum {w.min():.6g}")
+    if np.ndim(damping) == 0:
+        z = np.full(w.size, as_vector("damping", damping)[0])
+    else:
+        z = as_vector("damping", damping, size=w.size)
+    if np.any(z < 0):
+        raise InputError(f"damping must be non-negative; got minimum {z.min():.6g}")
+    under = z < 1
+    over = ~under
+    first = np.empty(w.size, complex)
+    second = np.empty(w.size, complex)
+    wd = w[under] * np.sqrt(1.0 - z[under] ** 2)
+    first[under] = -z[under] * w[under] + 1j * wd
+    second[under] = np.conj(first[under])
+    root = np.sqrt(z[over] ** 2 - 1.0)  # exactly 0 for zeta = 1: a repeated pair
+    first[over] = -w[over] * (z[over] + root)
+    second[over] = -w[over] / (z[over] + root)
+    return np.column_stack([first, second]).ravel()
+
+
+# ---------------------------------------------------------------------------
+# targets
+
+
+def open_loop_target(M, K) -> np.ndarray:
+    """Orthonormalised undamped mode shapes, ordered by increasing frequency.
+
+    The shapes are the generalised eigenvectors of ``(K_s, M)`` with
+    ``K_s = (K + K^T) / 2`` (``scipy.linalg.eigh``; ``K_s = K`` for symmetric K.
+    For asymmetric K the circulatory part has no real undamped modes of its own,
+    and the symmetric part always gives real shapes). They are M-orthogonal; the
+    orthogonal target is their polar factor ``U V^T`` (orthogonal Procrustes,
+    nearest orthogonal matrix, which treats all columns alike, unlike QR) after
+    scaling each column to unit norm. With ``M = I`` and symmetric K it is the
+    eigenvector matrix of K itself.
+    """
+    M = np.asarray(M, dtype=float)
+    K = np.asarray(K, dtype=float)
+    _, V = sla.eigh(0.5 * (K + K.T), M)
+    V = V / np.linalg.norm(V, axis=0)
+    Q = nearest_orthogonal(V)
+    # Orient each column like the eigenvector it replaces (signs are free).
+    signs = np.sign(np.sum(Q * V, axis=0))
+    signs[signs == 0] = 1.0
+    return Q * signs
+
+
+def _check_target(target, n: int):
+    """Return a target name or a validated real n x n matrix with unit columns."""
+    if isinstance(target, str):
+        if target not in _NAMED_TARGETS:
+            raise InputError(
+                f"target must be one of {list(_NAMED_TARGETS)} or a real invertible "
+                f"{n} x {n} matrix; got {target!r}")
+        return target
+    try:
+        arr = np.asarray(target)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"target must be a name or a real {n} x {n} matrix; got "
+                         f"{describe(target)}") from exc
+    if np.iscomplexobj(arr):
+        raise InputError(
+            "target must be a real matrix; complex principal sub-modal matrices are "
+            f"not supported (future work); got {describe(arr)}")
+    arr = as_matrix("target", arr, rows=n, cols=n)
+    norms = np.linalg.norm(arr, axis=0)
+    if np.any(norms == 0):
+        raise SingularTargetError(
+            f"target must be invertible; column {int(np.argmin(norms))} is zero")
+    unit = arr / norms
+    kappa = condition_number(unit)
+    if not kappa <= TARGET_MAX_CONDITION:
+        raise SingularTargetError(
+            f"target must be invertible and well conditioned (condition number of its "
+            f"unit columns <= {TARGET_MAX_CONDITION:g}); got {kappa:.3g}")
+    return unit
+
+
+# ---------------------------------------------------------------------------
+# pairing
+
+
+def _modes_of(poles: np.ndarray, pairs: list[tuple[int, int]]) -> tuple[tuple, np.ndarray, np.ndarray]:
+    """Order the mode pairs by their first pole and return (pairing, a + b, a b)."""
+    pairs = sorted((tuple(sorted(p)) for p in pairs), key=lambda p: p[0])
+    a = poles[[p[0] for p in pairs]]
+    b = poles[[p[1] for p in pairs]]
+    s = (a + b).real  # exact for real pairs and for conjugates (a + conj a = 2 Re a)
+    p = (a * b).real
+    return tuple((int(i), int(j)) for i, j in pairs), s, p
+
+
+def _perfect_matchings(items: list[int]):
+    """All ways to split ``items`` (even length) into unordered pairs."""
+    if not items:
+        yield []
+        return
+    first, rest = items[0], items[1:]
+    for k in range(len(rest)):
+        for tail in _perfect_matchings(rest[:k] + rest[k + 1:]):
+            yield [(first, rest[k])] + tail
+
+
+def _real_pairings(poles: np.ndarray, real_idx: np.ndarray, exhaustive: bool) -> list[list]:
+    """Candidate pairings of the real poles; the first is the documented default."""
+    real_idx = [int(i) for i in real_idx]
+    default = [(real_idx[k], real_idx[k + 1]) for k in range(0, len(real_idx), 2)]
+    if not exhaustive:
+        return [default]
+    if len(real_idx) // 2 <= _BRUTE_FORCE_REAL_PAIRS:
+        cands = [default] + list(_perfect_matchings(real_idx))
+    else:
+        srt = sorted(real_idx, key=lambda i: poles[i].real)
+        adjacent = [(srt[k], srt[k + 1]) for k in range(0, len(srt), 2)]
+        nested = [(srt[k], srt[-1 - k]) for k in range(len(srt) // 2)]
+        cands = [default, adjacent, nested]
+    seen, out = set(), []
+    for c in cands:
+        key = frozenset(frozenset(p) for p in c)
+        if key not in seen:
+            seen.add(key)
+            out.append(c)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# gains
+
+
+def _closed_loop_matrices(M, Phi, s, p):
+    """``C_cl = -M Phi diag(s) Phi^-1`` and ``K_cl = M Phi diag(p) Phi^-1`` (by a solve)."""
+    # X Phi^-1 = (Phi^-T X^T)^T: one LU of Phi^T for both right-hand sides.
+    lu = sla.lu_factor(Phi.T, check_finite=False)
+    rhs = np.hstack([(Phi * s).T, (Phi * p).T])
+    sol = sla.lu_solve(lu, rhs, check_finite=False)
+    n = Phi.shape[0]
+    S_cl, P_cl = sol[:, :n].T, sol[:, n:].T
+    return -M @ S_cl, M @ P_cl
+
+
+def _gain_objective(M, C, K, N, s, p):
+    """``f(Q) = ||W^{-1/2} [Kp Kv]||_F^2`` for orthogonal ``Q`` (``Q^-1 = Q^T``) and its gradient.
+
+    With ``P = B_W^+``, ``P^T W^-1 P = (B W B^T)^-1 = N``, so for
+    ``E_p = M Q D_p Q^T - K`` and ``E_v = M Q D_s Q^T + C`` (``= -(C_cl - C)``)
+
+        f = tr(E_p^T N E_p) + tr(E_v^T N E_v),
+        df/dQ = 2 (M N E_p + E_p^T N M) Q D_p + 2 (M N E_v + E_v^T N M) Q D_s,
+
+    using ``dE = M dQ D Q^T + M Q D dQ^T`` and the symmetry of M and N. The
+    gradient is the Euclidean one of the expression written with ``Q^T``, as
+    :func:`minimize_orthogonal` expects.
+    """
+    MN = M @ N
+
+    def fun(Q):
+        QDp = Q * p
+        QDs = Q * s
+        Ep = M @ (QDp @ Q.T) - K
+        Ev = M @ (QDs @ Q.T) + C
+        NEp = N @ Ep
+        NEv = N @ Ev
+        f = float(np.sum(Ep * NEp) + np.sum(Ev * NEv))
+        grad = 2.0 * ((MN @ Ep + NEp.T @ M) @ QDp + (MN @ Ev + NEv.T @ M) @ QDs)
+        return f, grad
+
+    return fun
+
+
+def _gain_hessian(M, C, K, N, s, p):
+    """Euclidean Hessian-vector product ``hess(Q, V)`` of :func:`_gain_objective`.
+
+    Differentiating the gradient along ``V`` with ``dE_p = M (V D_p Q^T + Q D_p V^T)``
+    (likewise ``dE_v`` with ``D_s``):
+
+        H[V] = 2 sum_{(E, D)} (M N dE + dE^T N M) Q D + (M N E + E^T N M) V D.
+
+    The products that depend on Q only are cached for the repeated calls at one
+    Q made by the inner CG of the trust-region method.
+    """
+    MN = M @ N
+    cache = {}
+
+    def hess(Q, V):
+        if cache.get("Q") is not Q:
+            QDp, QDs = Q * p, Q * s
+            Ep = M @ (QDp @ Q.T) - K
+            Ev = M @ (QDs @ Q.T) + C
+            cache.update(Q=Q, QDp=QDp, QDs=QDs, Sp=MN @ Ep + (N @ Ep).T @ M,
+                         Sv=MN @ Ev + (N @ Ev).T @ M)
+        c = cache
+        VDp, VDs = V * p, V * s
+        dEp = M @ (VDp @ Q.T + c["QDp"] @ V.T)
+        dEv = M @ (VDs @ Q.T + c["QDs"] @ V.T)
+        return 2.0 * ((MN @ dEp + (N @ dEp).T @ M) @ c["QDp"] + c["Sp"] @ VDp
+                      + (MN @ dEv + (N @ dEv).T @ M) @ c["QDs"] + c["Sv"] @ VDs)
+
+    return hess
+
+
+def _gain_preconditioner(M, N, s, p):
+    """Diagonal estimate of the Hessian in the skew chart ``Q expm(X)``.
+
+    The rotation ``X = e_i e_j^T - e_j e_i^T`` changes ``Q D Q^T`` by
+    ``(d_j - d_i) (q_i q_j^T + q_j q_i^T)``; its Gauss-Newton curvature is
+    ``2 ((p_j - p_i)^2 + (s_j - s_i)^2) (g_i + g_j)`` with ``g_i = q_i^T M N M q_i``.
+    A small floor keeps directions between identical modes (flat) invertible.
+    """
+    G = M @ N @ M
+    spread = (p[:, None] - p[None, :]) ** 2 + (s[:, None] - s[None, :]) ** 2
+    floor = 1e-6 * max(float(spread.max()), 1e-300)
+
+    def precond(Q):
+        g = np.einsum("ij,ij->j", Q, G @ Q)
+        return 2.0 * (spread + floor) * (g[:, None] + g[None, :])
+
+    return precond
+
+
+def _gain_metric(P, weight):
+    """``N = P^T W^-1 P`` (= (B W B^T)^-1) so that ``||W^{-1/2} P E||_F^2 = tr(E^T N E)``."""
+    if weight is None:
+        N = P.T @ P
+    else:
+        N = P.T @ sla.cho_solve(sla.cho_factor(weight), P)
+    return 0.5 * (N + N.T)
+
+
+def _match(achieved: np.ndarray, requested: np.ndarray) -> np.ndarray:
+    """Reorder ``achieved`` so that entry k is the one assigned to ``requested[k]``."""
+    cost = np.abs(requested[:, None] - achieved[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    out = np.empty_like(requested)
+    out[rows] = achieved[cols]
+    return out
+
+
+def _closed_loop_poles(sys: MechanicalSystem, requested: np.ndarray) -> np.ndarray:
+    A = sys.to_linear().A
+    return _match(np.linalg.eigvals(A), requested)
+
+
+def _full_modal_matrix(Phi, poles, pairing) -> np.ndarray:
+    """The 2n x 2n first-order modal matrix ``[phi_i; lambda_k phi_i]`` (eq. 2.18), unit columns."""
+    n = Phi.shape[0]
+    cols = np.empty((2 * n, 2 * n), complex)
+    for i, (j, k) in enumerate(pairing):
+        for idx in (j, k):
+            cols[:n, idx] = Phi[:, i]
+            cols[n:, idx] = poles[idx] * Phi[:, i]
+    return cols / np.linalg.norm(cols, axis=0)
+
+
+# ---------------------------------------------------------------------------
+# entry point
+
+
+def _system_from_args(M, C, K, B, poles):
+    if isinstance(M, MechanicalSystem):
+        if poles is None and C is not None and K is None and B is None:
+            poles = C  # assign_second_order(system, poles, ...)
+        elif C is not None or K is not None or B is not None:
+            raise InputError(
+                "with a MechanicalSystem as first argument, C, K and B must be omitted "
+                "(call assign_second_order(system, poles, ...)); got extra matrices")
+        return M.dense(), poles
+    for name, val in (("K", K), ("B", B)):
+        if val is None:
+            raise InputError(f"{name} must be given (an n x n / n x m matrix) when M is a "
+                             f"matrix; got None")
+    return MechanicalSystem(M, C, K, B).dense(), poles
+
+
+def assign_second_order(M, C=None, K=None, B=None, poles=None, *, target="min-gain",
+                        weight=None) -> SecondOrderAssignment:
+    """Partial eigenstructure assignment for ``M q'' + C q' + K q = B u`` (thesis II.C).
+
+    Computes ``u = -Kp q - Kv q'`` that gives the closed loop
+    ``M q'' + (C + B Kv) q' + (K + B Kp) q = 0`` the requested 2n poles and a real
+    n x n principal sub-modal matrix ``Phi`` (eq. 2.18), by the weighted
+    minimum-norm form of eq. 2.23-2.24 (module notes)::
+
+        Kv = B_W^+ (-M Phi diag(a + b) Phi^-1 - C),
+        Kp = B_W^+ ( M Phi diag(a b)   Phi^-1 - K).
+
+    Call as ``assign_second_order(M, C, K, B, poles)`` (C may be None for zero
+    damping) or ``assign_second_order(system, poles)`` with a
+    :class:`~overactuated.systems.MechanicalSystem` (sparse ones are densified).
+
+    Parameters
+    ----------
+    M : (n, n) array_like or MechanicalSystem
+        Mass matrix (symmetric positive definite), or the whole system.
+    C : (n, n) array_like or None
+        Damping, any real matrix (non-proportional, asymmetric); None is zero.
+    K : (n, n) array_like
+        Stiffness, any real matrix.
+    B : (n, m) array_like
+        Input matrix.
+    poles : (2n,) array_like
+        Closed under conjugation; n modes of a conjugate pair or two real poles
+        (see "Pairing and column order" in the module notes). Repeated poles are
+        allowed.
+    target : str or (n, n) array_like
+        ``"min-gain"`` (default): the orthogonal ``Phi`` (and real-pole pairing)
+        minimising ``||W^{-1/2} [Kp Kv]||_F``, found on O(n) by
+        :func:`~overactuated.esa.orthogonal.minimize_orthogonal` (trust-region
+        Newton with the exact gradient and Hessian) from the "identity" and
+        "open-loop" targets (module notes, "Minimum-gain target"); never above
+        either heuristic.
+        ``"open-loop"``: :func:`open_loop_target` (column i = i-th lowest undamped
+        mode, given to the i-th mode of ``poles``). ``"identity"``: ``Phi = I``
+        (the thesis' example). A real invertible n x n matrix: its columns (any
+        scale) are the mode shapes, in mode order.
+    weight : (m, m) array_like, optional
+        Symmetric positive definite ``W`` of ``B_W^+ = W B^T (B W B^T)^-1``.
+
+    Returns
+    -------
+    SecondOrderAssignment
+
+    Raises
+    ------
+    NotPositiveDefiniteError
+        M or ``weight`` not symmetric positive definite.
+    ShapeError, NonFiniteError
+        Wrong sizes, NaN/Inf in any matrix.
+    SpectrumError
+        Wrong number of poles, poles not closed under conjugation, an odd number
+        of real poles (they cannot be paired into modes).
+    SingularTargetError
+        A singular or ill-conditioned target matrix.
+    InputError
+        An unknown target name, a complex target, or inconsistent arguments.
+
+    Notes
+    -----
+    With m < n or rank(B) < n the result comes from the first-order
+    :func:`overactuated.esa.assign` on the companion form and has
+    ``exact=False`` (module notes, "Under-actuation").
+    """
+    sys, poles = _system_from_args(M, C, K, B, poles)
+    n, m = sys.n_dof, sys.n_inputs
+    if poles is None:
+        raise SpectrumError(f"poles must hold {2 * n} poles; got None")
+    poles = as_poles("poles", poles, count=2 * n)
+    W = check_weight(weight, m)
+    tgt = _check_target(target, n)
+    real_idx, cpairs = conjugate_pairs(poles)
+    if len(real_idx) % 2:
+        raise SpectrumError(
+            f"poles must pair into modes (conjugate pairs or two real poles each); got "
+            f"{len(real_idx)} real poles, an odd number, which cannot be paired")
+
+    try:
+        P = weighted_pinv(sys.B, W) if m >= n else None
+    except RankError:
+        P = None
+    if P is None:
+        return _first_order_fallback(sys, poles, tgt, W, real_idx, cpairs)
+
+    Mm, Cm, Km = sys.M, sys.C, sys.K
+    if isinstance(tgt, str) and tgt == "min-gain":
+        Phi, pairing, s, p, name = _min_gain(sys, poles, real_idx, cpairs, P, W)
+    else:
+        pairing, s, p = _modes_of(poles, cpairs + _real_pairings(poles, real_idx, False)[0])
+        if isinstance(tgt, str):
+            Phi = np.eye(n) if tgt == "identity" else open_loop_target(Mm, Km)
+            name = tgt
+        else:
+            Phi, name = tgt, "matrix"
+
+    C_cl, K_cl = _closed_loop_matrices(Mm, Phi, s, p)
+    gains = _min_norm_solve(sys.B, np.hstack([K_cl - Km, C_cl - Cm]), W)
+    Kp, Kv = gains[:, :n], gains[:, n:]
+    return _result(sys, poles, Kp, Kv, Phi, pairing, name, W)
+
+
+def _min_norm_solve(B, Y, W):
+    """``B_W^+ Y`` with one step of iterative refinement.
+
+    :func:`~overactuated.linalg.weighted_solve` factors ``B W B^T``, whose
+    condition number is that of ``B W^{1/2}`` squared, so ``B X = Y`` holds only
+    to about ``eps cond(B W^{1/2})^2``: with cond(B) ~ 1e3 the closed-loop
+    matrices, hence the poles, are off by ~1e-9. The correction
+    ``B_W^+ (Y - B X)`` lies in the range of ``W B^T`` like ``X``, so the
+    solution stays the weighted minimum-norm one, and the residual drops to
+    rounding level.
+    """
+    X = weighted_solve(B, Y, W)
+    return X + weighted_solve(B, Y - B @ X, W)
+
+
+def _min_gain(sys, poles, real_idx, cpairs, P, W):
+    """Minimum-gain orthogonal target over O(n) and over candidate real-pole pairings.
+
+    Every candidate pairing is first optimised briefly from every heuristic start
+    (a screening run of at most ``_SCREEN_ITER`` Riemannian trust-region Newton
+    steps each, exact gradient and Hessian); the best point of the ``_REFINE``
+    best pairings is then optimised to convergence. Each run returns no more than
+    its best start, so the result is never above the "identity" or "open-loop"
+    target with the default pairing.
+    """
+    # Thousands of small (n x n) products: multithreaded BLAS only adds overhead
+    # there (and oversubscribes shared machines), so pin one thread below n = 200.
+    if sys.n_dof < 200:
+        with threadpool_limits(1):
+            return _min_gain_search(sys, poles, real_idx, cpairs, P, W)
+    return _min_gain_search(sys, poles, real_idx, cpairs, P, W)
+
+
+def _min_gain_search(sys, poles, real_idx, cpairs, P, W):
+    n = sys.n_dof
+    N = _gain_metric(P, W)
+    V_ol = open_loop_target(sys.M, sys.K)
+    screened = []
+    cands = _real_pairings(poles, real_idx, True)
+    for real_pairs in cands:
+        pairing, s, p = _modes_of(poles, cpairs + real_pairs)
+        fun = _gain_objective(sys.M, sys.C, sys.K, N, s, p)
+        newton = dict(hess=_gain_hessian(sys.M, sys.C, sys.K, N, s, p),
+                      precond=_gain_preconditioner(sys.M, N, s, p))
+        # Open-loop modes matched to target modes by sorted (undamped) frequency:
+        # the Hoffman-Wielandt optimum when C = 0, M = I, N = I, K symmetric.
+        order = np.empty(n, int)
+        order[np.argsort(p, kind="stable")] = np.arange(n)
+        starts = [np.eye(n), V_ol, V_ol[:, order]]
+        opt = minimize_orthogonal(fun, starts, maxiter=_SCREEN_ITER, rtol=1e-6, **newton)
+        screened.append((opt.value, opt.Q, pairing, s, p, fun, newton))
+    screened.sort(key=lambda t: t[0])
+    refined = []
+    for value, Q, pairing, s, p, fun, newton in screened[:_REFINE]:
+        opt = minimize_orthogonal(fun, [Q], **newton)
+        refined.append((min(opt.value, value), opt.Q if opt.value <= value else Q,
+                        pairing, s, p, fun, newton))
+    refined.sort(key=lambda t: t[0])
+    _, Q, pairing, s, p, _, _ = refined[0]
+    return Q, pairing, s, p, "min-gain"
+
+
+def _result(sys, poles, Kp, Kv, Phi, pairing, name, W):
+    B = sys.B
+    closed = MechanicalSystem(sys.M, sys.C + B @ Kv, sys.K + B @ Kp, B)
+    achieved = _closed_loop_poles(closed, poles)
+    modes = Phi / np.linalg.norm(Phi, axis=0)
+    # A repeated real pair (a, a) gives two equal columns [phi; a phi]: the closed
+    # loop is defective, kappa infinite (not the ~1e16 an SVD of rounded data says).
+    defective = any(poles[j] == poles[k] for j, k in pairing)
+    kappa_full = np.inf if defective else condition_number(_full_modal_matrix(modes, poles, pairing))
+    gain = np.hstack([Kp, Kv])
+    return SecondOrderAssignment(
+        position_gain=Kp, velocity_gain=Kv, gain=gain, poles=achieved, modes=modes,
+        kappa=condition_number(modes), kappa_full=kappa_full,
+        stability_margin=_margin(achieved, kappa_full), exact=True, target_name=name,
+        gain_norm=float(np.linalg.norm(gain)), objective=_weighted_norm(gain, W),
+        pairing=pairing, closed_loop=closed)
+
+
+def _margin(poles, kappa_full) -> float:
+    """Patel-Toda bound ``min(-Re lambda) / kappa`` (Thm II.1); 0 for an infinite kappa."""
+    decay = float(np.min(-poles.real))
+    if not np.isfinite(kappa_full):
+        return 0.0 if decay > 0 else decay
+    return decay / kappa_full
+
+
+def _weighted_norm(gain, W) -> float:
+    """``||W^{-1/2} G||_F = sqrt(tr(G^T W^-1 G))``."""
+    if W is None:
+        return float(np.linalg.norm(gain))
+    val = np.sum(gain * sla.cho_solve(sla.cho_factor(W), gain))
+    return float(np.sqrt(max(val, 0.0)))
+
+
+def _first_order_target(tgt, sys, poles, real_idx, cpairs):
+    """The first-order target for the fallback: a name, or a real 2n x 2n matrix.
+
+    "open-loop" maps to "nearest-open-loop", "min-gain" to "min-gain". For
+    "identity" and a user matrix, mode i (shape ``phi``, poles of ``pairing[i]``)
+    becomes the columns of its desired eigenvectors ``[phi; lambda phi]`` in the
+    first-order convention (column k carries pole k; a conjugate pair ``(j, k)``
+    holds the real and imaginary parts of the eigenvector of ``poles[j]``). A
+    repeated real pair has no such basis; the first-order "min-gain" is used then.
+    """
+    if isinstance(tgt, str) and tgt in ("min-gain", "open-loop"):
+        return {"open-loop": "nearest-open-loop"}.get(tgt, tgt)
+    n = sys.n_dof
+    Phi = np.eye(n) if isinstance(tgt, str) else tgt
+    pairing, _, _ = _modes_of(poles, cpairs + _real_pairings(poles, real_idx, False)[0])
+    X = np.zeros((2 * n, 2 * n))
+    for i, (j, k) in enumerate(pairing):
+        phi = Phi[:, i]
+        if poles[j].imag != 0:
+            j, k = (j, k) if poles[j].imag > 0 else (k, j)
+            lam = poles[j]
+            X[:, j] = np.concatenate([phi, lam.real * phi])
+            X[:, k] = np.concatenate([np.zeros(n), lam.imag * phi])
+        elif poles[j] == poles[k]:
+            return "min-gain"
+        else:
+            X[:, j] = np.concatenate([phi, poles[j].real * phi])
+            X[:, k] = np.concatenate([phi, poles[k].real * phi])
+    return X
+
+
+def _first_order_fallback(sys, poles, tgt, W, real_idx, cpairs):
+    """m < n or rank(B) < n: first-order EsA on the companion form; ``exact=False``."""
+    from .first_order import assign
+
+    n = sys.n_dof
+    lin = sys.to_linear()
+    res = assign(lin.A, lin.B, poles, target=_first_order_target(tgt, sys, poles, real_idx, cpairs),
+                 weight=W)
+    K1 = np.asarray(res.gain, dtype=float)
+    Kp, Kv = K1[:, :n], K1[:, n:]
+    B = sys.B
+    closed = MechanicalSystem(sys.M, sys.C + B @ Kv, sys.K + B @ Kp, B)
+    achieved = _closed_loop_poles(closed, poles)
+    # Principal rows of the first-order closed-loop modes, in the order of `poles`.
+    A_cl = closed.to_linear().A
+    lam, vecs = np.linalg.eig(A_cl)
+    idx = linear_sum_assignment(np.abs(poles[:, None] - lam[None, :]))[1]
+    vecs = vecs[:, idx]
+    vecs = vecs / np.linalg.norm(vecs, axis=0)
+    principal = vecs[:n]
+    sv = np.linalg.svd(principal, compute_uv=False)
+    kappa = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    kappa_full = condition_number(vecs)
+    gain = np.hstack([Kp, Kv])
+    return SecondOrderAssignment(
+        position_gain=Kp, velocity_gain=Kv, gain=gain, poles=achieved, modes=principal,
+        kappa=kappa, kappa_full=kappa_full, stability_margin=_margin(achieved, kappa_full),
+        exact=False, target_name="first-order", gain_norm=float(np.linalg.norm(gain)),
+        objective=_weighted_norm(gain, W), pairing=None, closed_loop=closed)
