@@ -589,24 +589,9 @@ def assign_second_order(M, C=None, K=None, B=None, poles=None, *, target="min-ga
             Phi, name = tgt, "matrix"
 
     C_cl, K_cl = _closed_loop_matrices(Mm, Phi, s, p)
-    gains = _min_norm_solve(sys.B, np.hstack([K_cl - Km, C_cl - Cm]), W)
+    gains = weighted_solve(sys.B, np.hstack([K_cl - Km, C_cl - Cm]), W)
     Kp, Kv = gains[:, :n], gains[:, n:]
     return _result(sys, poles, Kp, Kv, Phi, pairing, name, W)
-
-
-def _min_norm_solve(B, Y, W):
-    """``B_W^+ Y`` with one step of iterative refinement.
-
-    :func:`~overactuated.linalg.weighted_solve` factors ``B W B^T``, whose
-    condition number is that of ``B W^{1/2}`` squared, so ``B X = Y`` holds only
-    to about ``eps cond(B W^{1/2})^2``: with cond(B) ~ 1e3 the closed-loop
-    matrices, hence the poles, are off by ~1e-9. The correction
-    ``B_W^+ (Y - B X)`` lies in the range of ``W B^T`` like ``X``, so the
-    solution stays the weighted minimum-norm one, and the residual drops to
-    rounding level.
-    """
-    X = weighted_solve(B, Y, W)
-    return X + weighted_solve(B, Y - B @ X, W)
 
 
 def _min_gain(sys, poles, real_idx, cpairs, P, W):
