@@ -1,0 +1,591 @@
+"""Under-actuated first-order eigenstructure assignment (rank(B) < n).
+
+Thesis II.A.2 and appendix A: when ``B`` has rank ``r < n`` only modes in the
+allowable subspaces ``S(lambda_j)`` (:mod:`overactuated.esa.allowable`) can be
+closed-loop eigenvectors. The poles are still assigned exactly whenever
+``(A, B)`` is controllable and no pole is repeated more than ``r`` times; the
+freedom left, one vector ``x_j = N_j c_j`` in each ``r``-dimensional subspace, is
+used to make the modal matrix ``X`` well conditioned (the robustness measure of
+Kautsky, Nichols and Van Dooren 1985, and of the Patel-Toda bound, Thm II.1).
+
+Method (section 6 of issue 2):
+
+1. Start: project each column of the target ``X0`` onto its subspace (the
+   orthogonal projector ``N_j N_j^H``: the thesis' least-squares projector of
+   eq. 2.8-2.10 restricted to what is assignable), normalise. A real ``X0`` is
+   read in real normal form (columns ``j, k`` of a pair are ``Re x_j, Im x_j``).
+2. Sweep: two KNV method-0 sweeps (more if the start is singular) replace each
+   column by the unit vector of ``S_j`` furthest from the span of the others.
+3. Optimise the real coefficients of the ``c_j`` (unit columns ``x_j``) with
+   L-BFGS and exact gradients, minimising the Schatten condition number
+
+       kappa_S(X) = (tr (X^H X)^p  tr (X^H X)^{-p})^{1/(2p)},
+
+   first with p = 1 (the Frobenius condition number of Byers and Nash 1989,
+   smooth and well scaled), then p = 16 and p = 64, which approach
+   ``kappa_2`` itself (``kappa_2 <= kappa_S <= n^{1/p} kappa_2``). Conjugate poles
+   get conjugate columns (only one of each pair is free), real poles real columns,
+   so ``X Lambda X^{-1}`` is real; the objective is evaluated on a real matrix with
+   the singular values of ``X``. For small ``n`` a few seeded random starts in the
+   subspaces are also run (the landscape has saddles, e.g. at the projection of
+   the identity).
+4. Gain: with ``B = U0 Z`` (``Z`` of full row rank),
+   ``K = Z_W^+ U0^T (A - X Lambda X^{-1})``, the weighted minimum-norm gain among
+   all gains giving this closed loop (``B K = A - X Lambda X^{-1}``).
+
+The returned modal matrix is the best, in the 2-norm condition number, of the
+projected start and the optimum of every stage, so it is never worse than the
+projected target. On the KNV/Byers-Nash test problems and on random systems its
+kappa is never more than 0.1% above, and mostly well below, that of
+``scipy.signal.place_poles(method="YT")``, at a fraction of YT's cost for n >= 20
+(benchmarks/esa_underactuated.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
+
+from ..errors import ComputationError, InputError, SpectrumError, UncontrollableError
+from ..linalg import check_weight, condition_number, weighted_solve
+from ..validation import as_matrix, as_poles, conjugate_pairs
+from .allowable import allowable_bases, compress_input, uncontrollable_eigenvalues
+
+
+@dataclass(frozen=True)
+class UnderactuatedSolution:
+    """Result of :func:`place_underactuated`.
+
+    Attributes
+    ----------
+    gain : (m, n) ndarray
+        Real ``K`` with ``u = -K x``; the closed loop ``A - B K`` has the poles.
+    modes : (n, n) ndarray
+        Unit-norm closed-loop eigenvectors; column ``i`` belongs to ``poles[i]``
+        (complex dtype; conjugate poles have conjugate columns).
+    kappa : float
+        2-norm condition number of ``modes``.
+    iterations : int
+        L-BFGS iterations (0 when the modes are fixed, e.g. a single input).
+    poles : (n,) ndarray
+        The requested poles (validated), in the order of ``modes``.
+    closed_loop : (n, n) ndarray
+        ``A - B K``.
+    start_kappa : float
+        kappa of the projected target before repair and optimisation.
+    objective_history : tuple of float
+        The Schatten condition number ``kappa_S`` after each L-BFGS iteration of
+        the start that won (p = 1, then 16, then 64); empty if none ran.
+    rank : int
+        Numerical rank ``r`` of ``B``.
+    subspace_dims : tuple of int
+        Dimension of the allowable subspace of each pole (``r`` unless the pole
+        is an uncontrollable eigenvalue of ``A``).
+    residual : float
+        ``||(A - B K) X - X Lambda||_F / ((||A||_2 + max|lambda|) ||X||_F)``.
+    """
+
+    gain: np.ndarray
+    modes: np.ndarray
+    kappa: float
+    iterations: int
+    poles: np.ndarray
+    closed_loop: np.ndarray
+    start_kappa: float
+    objective_history: tuple
+    rank: int
+    subspace_dims: tuple
+    residual: float
+
+
+# Continuation in the Schatten exponent: the Frobenius condition number (p = 1,
+# smooth and well scaled) first, then p = 16 and 64, close to kappa_2
+# (kappa_2 <= kappa_S <= n^(1/p) kappa_2). Each stage may use the iterations up
+# to its share of the budget. Chosen on the KNV/Byers-Nash problems and random
+# n = 10..40 systems: p = 256 gained under 1% in kappa for 30% more time.
+_POWERS = (1, 16, 64)
+_BUDGET = (1 / 3, 2 / 3, 1.0)
+# KNV0 sweeps before L-BFGS: a cheap, large first improvement of the projection
+_SWEEPS = 2
+_SQRT2 = np.sqrt(2.0)
+# below this n, run with one BLAS thread (see place_underactuated)
+_SERIAL_BELOW = 400
+
+
+class _Layout:
+    """Free columns of ``X`` and their real parameters.
+
+    One free column per real pole and per conjugate pair (the member with
+    ``Im > 0``); each is ``N_g c`` with ``N_g`` the (zero-padded) basis of its
+    distinct pole value ``g``. Real columns have ``d`` real parameters, complex
+    ones ``2 d``. All-real spectra run in real arithmetic.
+    """
+
+    def __init__(self, poles: np.ndarray, bases_by_value: dict, free: np.ndarray,
+                 partners: np.ndarray, pair_pos: np.ndarray):
+        self.n = poles.size
+        self.poles = poles
+        self.free = free                  # column index of each free column
+        self.partners = partners          # column index of each conjugate partner
+        self.pair_pos = pair_pos          # position (in free) of each pair's free column
+        self.dims = np.array([bases_by_value[poles[j]].shape[1] for j in free])
+        self.dmax = int(self.dims.max())
+        q = free.size
+        self.real_X = not pair_pos.size
+        dtype = float if self.real_X else complex
+        self.Nst = np.zeros((q, self.n, self.dmax), dtype=dtype)
+        for t, j in enumerate(free):
+            N = bases_by_value[poles[j]]
+            self.Nst[t, :, : N.shape[1]] = N.real if self.real_X else N
+        self.NstH = np.ascontiguousarray(self.Nst.conj().transpose(0, 2, 1))
+        self.complex_mask = np.zeros(q, dtype=bool)
+        self.complex_mask[pair_pos] = True
+        self.q = q
+        # real lift for the objective: [x, conj(x)] = sqrt(2) [u, v] U2 with U2
+        # unitary, so X and the real R (columns x, or sqrt2 u and sqrt2 v for a
+        # pair, x = u + i v) have the same singular values
+        self.real_pos = np.flatnonzero(~self.complex_mask)
+        Nre = self.Nst.real
+        self.Nre_r = np.ascontiguousarray(Nre[self.real_pos])
+        self.NreT_r = np.ascontiguousarray(self.Nre_r.transpose(0, 2, 1))
+        # [u; v] = [[Re N, -Im N], [Im N, Re N]] [a; b] for x = N (a + i b) = u + i v
+        Nr, Ni = Nre[pair_pos], self.Nst[pair_pos].imag
+        self.Nbig_c = np.ascontiguousarray(
+            np.concatenate([np.concatenate([Nr, -Ni], axis=2),
+                            np.concatenate([Ni, Nr], axis=2)], axis=1))
+        self.NbigT_c = np.ascontiguousarray(self.Nbig_c.transpose(0, 2, 1))
+
+    @property
+    def size(self) -> int:
+        return self.q * self.dmax + int(self.complex_mask.sum()) * self.dmax
+
+    def coeffs(self, theta: np.ndarray) -> np.ndarray:
+        q, d = self.q, self.dmax
+        C = theta[: q * d].reshape(q, d)
+        if self.real_X:
+            return C
+        C = C.astype(complex)
+        C[self.complex_mask] += 1j * theta[q * d:].reshape(-1, d)
+        return C
+
+    def theta(self, C: np.ndarray) -> np.ndarray:
+        if self.real_X:
+            return np.ascontiguousarray(np.real(C)).ravel()
+        return np.concatenate([C.real.ravel(), C[self.complex_mask].imag.ravel()])
+
+    def assemble(self, C: np.ndarray):
+        """Return ``X`` (unit columns), the free unit columns and their norms."""
+        if self.real_X:
+            C = np.real(C)
+        V = np.matmul(self.Nst, C[:, :, None])[:, :, 0].T
+        s = np.linalg.norm(V, axis=0)
+        Xf = V / s
+        if self.real_X:
+            X = np.empty((self.n, self.n))
+        else:
+            X = np.empty((self.n, self.n), dtype=complex)
+            X[:, self.partners] = Xf[:, self.pair_pos].conj()
+        X[:, self.free] = Xf
+        return X, Xf, s
+
+    def objective(self, theta: np.ndarray, power: int = 1) -> tuple[float, np.ndarray]:
+        """``log kappa_S(X)`` (Schatten-2p condition number) and its exact gradient.
+
+        Evaluated on the real lift ``R`` of ``X`` (same singular values), so all
+        arithmetic is real; :meth:`objective_complex` is the same function in
+        complex arithmetic.
+        """
+        if self.real_X:
+            return self.objective_complex(theta, power)
+        q, d, n = self.q, self.dmax, self.n
+        a = theta[: q * d].reshape(q, d)
+        b = theta[q * d:].reshape(-1, d)
+        cp, rp = self.pair_pos, self.real_pos
+        xr = np.matmul(self.Nre_r, a[rp][:, :, None])[:, :, 0]
+        uv = np.matmul(self.Nbig_c, np.concatenate([a[cp], b], axis=1)[:, :, None])[:, :, 0]
+        sr = np.linalg.norm(xr, axis=1)
+        sc = np.linalg.norm(uv, axis=1)
+        zr, zuv = xr / sr[:, None], uv / sc[:, None]
+        R = np.empty((n, n))
+        R[:, self.free[rp]] = zr.T
+        R[:, self.free[cp]] = _SQRT2 * zuv[:, :n].T
+        R[:, self.partners] = _SQRT2 * zuv[:, n:].T
+        f, G = log_schatten_condition(R, power)
+        if not np.isfinite(f):
+            return np.inf, np.zeros_like(theta)
+        gr = G[:, self.free[rp]].T
+        hr = (gr - np.sum(zr * gr, axis=1)[:, None] * zr) / sr[:, None]
+        guv = _SQRT2 * np.concatenate([G[:, self.free[cp]].T, G[:, self.partners].T], axis=1)
+        huv = (guv - np.sum(zuv * guv, axis=1)[:, None] * zuv) / sc[:, None]
+        ga = np.empty((q, d))
+        ga[rp] = np.matmul(self.NreT_r, hr[:, :, None])[:, :, 0]
+        gab = np.matmul(self.NbigT_c, huv[:, :, None])[:, :, 0]
+        ga[cp] = gab[:, :d]
+        return f, np.concatenate([ga.ravel(), gab[:, d:].ravel()])
+
+    def objective_complex(self, theta: np.ndarray, power: int = 1) -> tuple[float, np.ndarray]:
+        """:meth:`objective` evaluated on the complex ``X`` itself."""
+        X, Xf, s = self.assemble(self.coeffs(theta))
+        f, G = log_schatten_condition(X, power)
+        if not np.isfinite(f):
+            return np.inf, np.zeros_like(theta)
+        Geff = G[:, self.free]
+        if self.pair_pos.size:            # the partner column is conj(x_j)
+            Geff = Geff.copy()
+            Geff[:, self.pair_pos] += G[:, self.partners].conj()
+        radial = np.sum(Xf.conj() * Geff, axis=0).real
+        H = (Geff - radial * Xf) / s       # through x = v / ||v||
+        gc = np.matmul(self.NstH, H.T[:, :, None])[:, :, 0]
+        return f, self.theta(gc)
+
+
+def _normalised_power(P: np.ndarray, p: int) -> tuple[np.ndarray, float]:
+    """``(P^p / tr(P^p), log tr(P^p))`` for Hermitian positive ``P`` and ``p = 2^k``.
+
+    Repeated squaring, rescaled to unit trace after every step so that nothing
+    over- or underflows however large ``p`` is.
+    """
+    tr = float(np.trace(P).real)
+    Q = P / tr
+    log_tr = np.log(tr)
+    while p > 1:
+        Q = Q @ Q
+        t = float(np.trace(Q).real)
+        Q = Q / t
+        log_tr = 2.0 * log_tr + np.log(t)
+        p //= 2
+    return Q, log_tr
+
+
+def log_schatten_condition(X: np.ndarray, power: int = 1) -> tuple[float, np.ndarray]:
+    """``J = log(||X||_S ||X^{-1}||_S)`` in the Schatten ``2 power`` norm, and ``dJ/dX``.
+
+    ``||X||_S^{2p} = tr((X^H X)^p)``, so ``power = 1`` is the Frobenius condition
+    number of Byers and Nash (1989) and ``J -> log kappa_2`` as ``power -> inf``
+    (``kappa_2 <= kappa_S <= n^{1/p} kappa_2``). With ``Y = X^{-1}``,
+    ``P = X^H X``, ``M = Y^H Y`` and ``X P^{p-1} = Y^H P^p``,
+
+        dJ/dX = Y^H P^p / tr(P^p) - M^p Y^H / tr(M^p)
+
+    (``dJ = Re tr(G^H dX)``). ``power`` must be a power of two. Returns
+    ``(inf, 0)`` for a numerically singular ``X``.
+    """
+    p = int(power)
+    if p < 1 or p & (p - 1):
+        raise InputError(f"power must be a power of two; got {power!r}")
+    try:
+        Y = np.linalg.inv(X)
+    except np.linalg.LinAlgError:
+        return np.inf, np.zeros_like(X)
+    if not np.all(np.isfinite(Y)):
+        return np.inf, np.zeros_like(X)
+    Yh = Y.conj().T
+    Qp, log_p = _normalised_power(X.conj().T @ X, p)
+    Qm, log_m = _normalised_power(Yh @ Y, p)
+    f = (log_p + log_m) / (2 * p)
+    G = Yh @ Qp - Qm @ Yh
+    return float(f), G
+
+
+def _start_coefficients(layout: _Layout, X0: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Coefficients of the orthogonal projections of ``X0``'s free columns.
+
+    A real ``X0`` is read in real normal form: for a conjugate pair in columns
+    ``(j, k)`` the complex target is ``X0[:, j] + i X0[:, k]`` (so the identity
+    gives ``e_j + i e_k``; the projection of a real vector would give a mode
+    parallel to its own conjugate whenever ``S_j`` contains real vectors).
+    """
+    T = X0[:, layout.free].astype(complex)
+    if layout.pair_pos.size and not np.any(np.imag(X0)):
+        T[:, layout.pair_pos] += 1j * X0[:, layout.partners].real
+    C = np.einsum("qnd,nq->qd", layout.Nst.conj(), T)
+    real = ~layout.complex_mask
+    if real.any():
+        # a real mode from a complex target column: rotate it to be as real as
+        # possible (maximise ||Re(e^{-i phi} c)||), then drop the imaginary part
+        Cr = C[real]
+        phi = 0.5 * np.angle(np.sum(Cr * Cr, axis=1))
+        C[real] = (Cr * np.exp(-1j * phi)[:, None]).real
+    norms = np.linalg.norm(C, axis=1)
+    ref = np.linalg.norm(T, axis=0)
+    bad = norms <= 1e-10 * np.maximum(ref, 1e-300)
+    for t in np.flatnonzero(bad):  # target orthogonal to S_j: any vector of S_j
+        c = rng.standard_normal(layout.dmax) + (1j * rng.standard_normal(layout.dmax)
+                                                if layout.complex_mask[t] else 0)
+        c[layout.dims[t]:] = 0
+        C[t] = c
+    for t in range(layout.q):
+        C[t, layout.dims[t]:] = 0
+    return C / np.linalg.norm(C, axis=1, keepdims=True)
+
+
+def _knv0_sweep(layout: _Layout, C: np.ndarray) -> np.ndarray:
+    """One sweep of KNV method 0 (Kautsky, Nichols, Van Dooren 1985, sec. 5).
+
+    Each free column in turn is replaced by the projection onto its subspace of
+    the direction orthogonal to all other columns. The span of the other columns
+    is closed under conjugation, so its orthogonal complement has a real
+    orthonormal basis (from a QR of the real lift ``[Re x, Im x]``): one vector
+    ``q`` for a real pole (the KNV0 step ``x = N N^T q``), two ``q1, q2`` for a pair,
+    whose ideal mode ``q1 +- i q2`` (``x`` and ``conj(x)`` then span exactly the
+    complement) is projected.
+    """
+    C = C.copy()
+    n = layout.n
+    for t in range(layout.q):
+        X = layout.assemble(C)[0]
+        L = np.real(X).copy()
+        if layout.pair_pos.size:
+            L[:, layout.partners] = X[:, layout.partners].imag
+        j = layout.free[t]
+        drop = [j]
+        if layout.complex_mask[t]:
+            drop.append(int(layout.partners[np.searchsorted(layout.pair_pos, t)]))
+        Q = np.linalg.qr(np.delete(L, drop, axis=1), mode="complete")[0]
+        Qc = Q[:, n - len(drop):]
+        d = layout.dims[t]
+        N = layout.Nst[t, :, :d]
+        if layout.complex_mask[t]:
+            y = Qc[:, 0] + 1j * Qc[:, 1]
+            c1, c2 = N.conj().T @ y, N.conj().T @ y.conj()
+            c = c1 if np.linalg.norm(c1) >= np.linalg.norm(c2) else c2
+        else:
+            c = np.real(N).T @ Qc[:, 0]
+        norm = np.linalg.norm(c)
+        if norm > 1e-12:  # otherwise S_j is orthogonal to the complement: keep x_j
+            C[t] = 0
+            C[t, :d] = c / norm
+    return C
+
+
+def _random_coefficients(layout: _Layout, rng: np.random.Generator) -> np.ndarray:
+    """Unit coefficients of a random vector in each allowable subspace (a fresh start)."""
+    C = rng.standard_normal((layout.q, layout.dmax)).astype(complex)
+    C[layout.complex_mask] += 1j * rng.standard_normal((int(layout.complex_mask.sum()), layout.dmax))
+    for t in range(layout.q):
+        C[t, layout.dims[t]:] = 0
+    return C / np.linalg.norm(C, axis=1, keepdims=True)
+
+
+def _default_starts(n: int) -> int:
+    """Extra random starts by default: two for n <= 13, one up to n = 20, then none."""
+    return max(0, min(2, 40 // max(n, 1) - 1))
+
+
+class _Tracker:
+    """Objective for L-BFGS that remembers its last value for the iteration history."""
+
+    def __init__(self, layout: _Layout, power: int, history: list):
+        self.layout, self.power, self.history, self.last = layout, power, history, np.nan
+
+    def __call__(self, theta):
+        f, g = self.layout.objective(theta, self.power)
+        self.last = f
+        return f, g
+
+    def record(self, xk):
+        self.history.append(float(np.exp(self.last)))
+
+
+def _optimise(layout: _Layout, C: np.ndarray, maxiter: int, tol: float):
+    """L-BFGS on log kappa_S with the Schatten exponent raised in stages.
+
+    Returns the candidates ``(kappa_2, C, X, history)`` after each stage and the
+    iteration count. ``history`` holds kappa_S after each iteration.
+    """
+    out, history, iterations = [], [], 0
+    if maxiter <= 0:
+        return out, 0
+    for power, share in zip(_POWERS, _BUDGET):
+        budget = int(round(share * maxiter)) - iterations
+        if budget <= 0:
+            continue
+        tracker = _Tracker(layout, power, history)
+        res = minimize(tracker, layout.theta(C), jac=True, method="L-BFGS-B",
+                       callback=tracker.record,
+                       options={"maxiter": budget, "ftol": tol, "gtol": 0.0, "maxcor": 20})
+        iterations += int(res.nit)
+        C = layout.coeffs(res.x)
+        X = layout.assemble(C)[0]
+        out.append((condition_number(X), C, X, tuple(history)))
+    return out, iterations
+
+
+def _match_uncontrollable(unc: np.ndarray, poles: np.ndarray, scale: float) -> np.ndarray:
+    """Mark the poles that equal an uncontrollable eigenvalue (greedy, with multiplicity)."""
+    used = np.zeros(poles.size, dtype=bool)
+    for mu in unc:
+        dist = np.where(used, np.inf, np.abs(poles - mu))
+        k = int(np.argmin(dist)) if poles.size else -1
+        tol = 1e-8 * max(scale, abs(mu))
+        if k < 0 or not dist[k] <= tol:
+            raise UncontrollableError(
+                f"(A, B) must be controllable or every uncontrollable eigenvalue of A must be "
+                f"among the poles; A has the uncontrollable eigenvalue {complex(mu):.6g}, which no "
+                "state feedback can move, and it is not among the requested poles")
+        used[k] = True
+    return used
+
+
+def place_underactuated(A, B, poles, X0=None, *, weight=None, maxiter: int = 150,
+                        tol: float = 1e-6, starts: int | None = None) -> UnderactuatedSolution:
+    """Assign ``poles`` exactly with modes in their allowable subspaces, kappa minimised.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        State matrix.
+    B : (n, m) array_like
+        Input matrix of rank ``r`` (typically ``r < n``; ``m`` may exceed ``n``).
+    poles : (n,) array_like
+        Closed-loop poles, closed under conjugation; each repeated at most
+        ``r`` times.
+    X0 : (n, n) array_like, optional
+        Target modal matrix; column ``i`` is projected onto the allowable subspace
+        of ``poles[i]`` to start. Default: the identity.
+    weight : (m, m) array_like, optional
+        Symmetric positive definite ``W`` of the minimum-norm gain (``Z_W^+``).
+    maxiter : int
+        L-BFGS iterations per start, shared by the three stages (a third each,
+        unused iterations passing on). 0 returns the projected target.
+    tol : float
+        L-BFGS stops a stage when ``log kappa_S`` decreases by less than
+        ``tol * max(1, |log kappa_S|)`` in an iteration.
+    starts : int, optional
+        Extra seeded random starts besides the projected target; the best kappa
+        over all wins. Default ``max(0, min(2, 40 // n - 1))`` (none above n = 20:
+        the landscape has saddles, e.g. Byers-Nash example 6 from the identity,
+        that a random start avoids). Pass 0 to stay in the target's basin.
+
+    Returns
+    -------
+    UnderactuatedSolution
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        Bad ``A``, ``B`` or ``X0``.
+    SpectrumError
+        Wrong number of poles, not closed under conjugation, or a pole repeated
+        more often than its allowable subspace has dimensions (``rank(B)``).
+    UncontrollableError
+        ``B = 0``, or an uncontrollable eigenvalue of ``A`` is not among the poles.
+    ComputationError
+        The best modal matrix found has kappa above ``1 / (1000 eps)`` (about
+        4.5e12), so no gain would place the poles accurately: the problem is
+        intrinsically ill-conditioned (e.g. Laub's chain example) or nearly
+        uncontrollable.
+
+    Notes
+    -----
+    Thesis II.A.2 and appendix A (allowable subspaces); Kautsky, Nichols and
+    Van Dooren (1985) (robustness measure, method 0); Byers and Nash (1989)
+    (Frobenius condition number). See the module docstring for the algorithm.
+    """
+    A = as_matrix("A", A, square=True)
+    n = A.shape[0]
+    B = as_matrix("B", B, rows=n)
+    m = B.shape[1]
+    poles = as_poles("poles", poles, count=n)
+    W = check_weight(weight, m)
+    if X0 is not None:
+        X0 = as_matrix("X0", X0, rows=n, cols=n, dtype=complex)
+    if int(maxiter) < 0:
+        raise InputError(f"maxiter must be a non-negative integer; got {maxiter!r}")
+    maxiter = int(maxiter)
+    if starts is not None and int(starts) < 0:
+        raise InputError(f"starts must be a non-negative integer; got {starts!r}")
+    if n <= _SERIAL_BELOW:
+        # many small dense operations: BLAS threads only add synchronisation
+        # (the test file took several times more CPU time with 2 OpenBLAS threads)
+        with threadpool_limits(limits=1, user_api="blas"):
+            return _place(A, B, poles, X0, W, maxiter, tol, starts)
+    return _place(A, B, poles, X0, W, maxiter, tol, starts)
+
+
+def _place(A, B, poles, X0, W, maxiter, tol, starts) -> UnderactuatedSolution:
+    """Body of :func:`place_underactuated` on validated arguments."""
+    n = A.shape[0]
+    comp = compress_input(B)
+    r = comp.rank
+    if r == 0:
+        raise UncontrollableError("B must be nonzero to assign poles; got B of rank 0")
+
+    norm_a = float(np.linalg.norm(A, 2))
+    scale = max(1.0, norm_a)
+    unc = uncontrollable_eigenvalues(A, comp.U0)
+    fixed = _match_uncontrollable(unc, poles, scale) if unc.size else np.zeros(n, bool)
+
+    # one allowable subspace per distinct pole value (the Im > 0 member of a pair)
+    real_idx, pairs = conjugate_pairs(poles)
+    free = np.array(sorted(list(real_idx) + [i for i, _ in pairs]), dtype=int)
+    pair_of = {i: j for i, j in pairs}
+    values = list(dict.fromkeys(poles[free].tolist()))
+    extra = np.array([bool(np.any(fixed & ((poles == v) | (poles == np.conj(v))))) for v in values])
+    bases = allowable_bases(A, comp.U1, np.array(values, dtype=complex), extra)
+    by_value = dict(zip(values, bases))
+    for v in values:
+        count = int(np.sum(poles[free] == v))
+        d = by_value[v].shape[1]
+        if count > d:
+            raise SpectrumError(
+                f"poles: {complex(v):.6g} is requested {count} times, but a diagonalisable "
+                f"closed loop allows each pole at most rank(B) = {r} times "
+                f"(its allowable subspace has dimension {d})")
+    partners = np.array([pair_of[j] for j in free if j in pair_of], dtype=int)
+    pair_pos = np.array([t for t, j in enumerate(free) if j in pair_of], dtype=int)
+    layout = _Layout(poles, by_value, free, partners, pair_pos)
+
+    rng = np.random.default_rng(0)
+    target = np.eye(n, dtype=complex) if X0 is None else X0
+    C = _start_coefficients(layout, target, rng)
+    X_start = layout.assemble(C)[0]
+    start_kappa = condition_number(X_start)
+    candidates = [(start_kappa, C, X_start, ())]
+    free_dof = bool(np.any(layout.dims > 1))
+    if starts is None:
+        starts = _default_starts(n)
+    iterations = 0
+    if free_dof and maxiter > 0:
+        inits = [C] + [_random_coefficients(layout, rng) for _ in range(int(starts))]
+        for k, C in enumerate(inits):
+            sweeps = _SWEEPS
+            if k == 0 and not 1.0 / start_kappa > 1e-8:  # (nearly) singular: repair harder
+                sweeps = max(sweeps, 3)
+            for _ in range(sweeps):
+                C = _knv0_sweep(layout, C)
+            found, its = _optimise(layout, C, maxiter, tol)
+            candidates.extend(found)
+            iterations += its
+    kappa, C, X, history = min(candidates, key=lambda c: c[0])
+    if not 1.0 / kappa > 1e3 * np.finfo(float).eps:
+        if unc.size:
+            raise UncontrollableError(
+                "(A, B) is uncontrollable and no nonsingular modal matrix exists for these poles "
+                f"(uncontrollable eigenvalues of A: {np.round(unc, 6).tolist()}); "
+                "each must be requested with its full multiplicity and be non-defective")
+        raise ComputationError(
+            f"no nonsingular modal matrix found for poles {np.round(poles, 6).tolist()} "
+            f"(kappa = {kappa:.3g})")
+
+    Xc = X.astype(complex)
+    XL = Xc * poles[None, :]
+    # X Lambda X^{-1} via a solve with X^T: (X^{-T} (X Lambda)^T)^T
+    Acl_c = np.linalg.solve(Xc.T, XL.T).T
+    imag = float(np.linalg.norm(Acl_c.imag))
+    if imag > 1e-6 * max(1.0, float(np.linalg.norm(Acl_c.real))):
+        raise ComputationError(f"closed loop X Lambda X^-1 is not real (||Im|| = {imag:.3g})")
+    Acl = Acl_c.real
+    K = weighted_solve(comp.Z, comp.U0.T @ (A - Acl), W)
+    closed = A - B @ K
+    res_norm = float(np.linalg.norm(closed @ Xc - XL)
+                     / ((norm_a + float(np.abs(poles).max())) * np.linalg.norm(Xc)))
+    return UnderactuatedSolution(
+        gain=K, modes=Xc, kappa=float(kappa), iterations=iterations, poles=poles,
+        closed_loop=closed, start_kappa=float(start_kappa), objective_history=tuple(history),
+        rank=r, subspace_dims=tuple(int(by_value[poles[j] if poles[j].imag >= 0 else
+                                                 np.conj(poles[j])].shape[1]) for j in range(n)),
+        residual=res_norm)
