@@ -21,18 +21,15 @@ import argparse
 import sys
 import time
 import warnings
-from pathlib import Path
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.signal import place_poles
 from threadpoolctl import threadpool_limits
 
+from overactuated.esa.problems import CLASSIC
 from overactuated.esa.underactuated import place_underactuated
 from overactuated.linalg import condition_number
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_esa_underactuated import CLASSIC  # noqa: E402  (the shared problem data)
 
 
 def kappa_of(A, B, K) -> float:
