@@ -1,0 +1,174 @@
+"""The attainable moment set ``{B u : lower <= u <= upper}`` for n = 3, and coverage.
+
+The attainable set is a zonotope: centre ``c = B (lower + upper) / 2`` plus the
+segments ``t_i h_i``, ``h_i = b_i (upper_i - lower_i) / 2``, ``t_i in [-1, 1]``
+(Durham 1993). Its facets come in pairs ``+-N``, one pair per plane spanned by two
+non-parallel generators; every generator in that plane spans the facet (a
+parallelogram, or a larger zonogon when more generators are coplanar, as in
+ADMIRE) and every other generator sits at the end ``sign(N . h_k)``.
+Volume (zonotope formula, McMullen): ``sum_{i<j<k} |det(2 h_i, 2 h_j, 2 h_k)|``.
+
+``coverage(B, lower, upper, P)`` is QCAT's ``vview`` ratio: the volume of the
+moments a linear allocator ``u = P v`` produces without exceeding a limit,
+``B P {v : lower <= P v <= upper}``, over the volume of the attainable set.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+from ..errors import ShapeError
+from ..validation import as_matrix
+from . import checks
+
+
+@dataclass(frozen=True)
+class AttainableSet:
+    """The attainable moment set of ``B`` within the limits (n = 3).
+
+    Attributes
+    ----------
+    vertices : (V, 3) ndarray
+    facets : list of (k, 3) ndarrays
+        Each facet's vertices in order around it.
+    normals : (F, 3) ndarray
+        Outward unit normals.
+    offsets : (F,) ndarray
+        ``normals @ y <= offsets`` describes the set.
+    volume : float
+    centre : (3,) ndarray
+    """
+
+    vertices: np.ndarray
+    facets: list
+    normals: np.ndarray
+    offsets: np.ndarray
+    volume: float
+    centre: np.ndarray
+
+    def contains(self, y, tol: float = 1e-9) -> np.ndarray:
+        """Whether moments ``y`` ((3,) or (N, 3)) lie in the set."""
+        Y = np.atleast_2d(np.asarray(y, dtype=float))
+        inside = np.all(Y @ self.normals.T <= self.offsets + tol * (1.0 + np.abs(self.offsets)), axis=1)
+        return inside if np.ndim(y) > 1 else bool(inside[0])
+
+    def boundary_scale(self, direction) -> float:
+        """Largest ``a`` with ``a * direction`` attainable (the ray from 0; needs 0 inside)."""
+        d = np.asarray(direction, dtype=float)
+        proj = self.normals @ d
+        pos = proj > 1e-300
+        return float(np.min(self.offsets[pos] / proj[pos])) if pos.any() else np.inf
+
+
+def zonotope_volume(H: np.ndarray) -> float:
+    """Volume of ``{sum t_i h_i : t in [-1, 1]^m}`` (3 x m generators ``H``)."""
+    m = H.shape[1]
+    if m < 3:
+        return 0.0
+    trip = np.array(list(itertools.combinations(range(m), 3)))
+    mats = np.stack([2 * H[:, trip[:, 0]], 2 * H[:, trip[:, 1]], 2 * H[:, trip[:, 2]]], axis=-1)
+    return float(np.sum(np.abs(np.linalg.det(np.moveaxis(mats, 0, 1)))))
+
+
+def attainable_set(B, lower, upper, *, tol: float = 1e-10) -> AttainableSet:
+    """Vertices, facets and volume of the attainable moment set (n = 3 axes).
+
+    Raises
+    ------
+    ShapeError
+        If B does not have 3 rows.
+    """
+    B = checks.effectiveness(B)
+    if B.shape[0] != 3:
+        raise ShapeError(f"B must have 3 rows (axes) for attainable_set; got shape {B.shape}")
+    lo, hi = checks.limits(lower, upper, B.shape[1])
+    c = B @ (0.5 * (lo + hi))
+    H = B * (0.5 * (hi - lo))
+    scale = np.max(np.linalg.norm(H, axis=0)) if H.size else 0.0
+    keep = np.linalg.norm(H, axis=0) > tol * max(scale, 1e-300)
+    H = H[:, keep]
+    volume = zonotope_volume(H)
+    m = H.shape[1]
+    normals = []
+    for i, j in itertools.combinations(range(m), 2):
+        nrm = np.cross(H[:, i], H[:, j])
+        nn = np.linalg.norm(nrm)
+        if nn <= tol * np.linalg.norm(H[:, i]) * np.linalg.norm(H[:, j]):
+            continue
+        nrm = nrm / nn
+        nrm = nrm * np.sign(nrm[np.argmax(np.abs(nrm))])
+        if not any(abs(abs(nrm @ q) - 1.0) < 1e-9 for q in normals):
+            normals.append(nrm)
+    facets, outward, offsets = [], [], []
+    if volume > 0:
+        for nrm in normals:
+            proj = H.T @ nrm
+            inplane = np.abs(proj) <= 1e-9 * np.linalg.norm(H, axis=0)
+            G = H[:, inplane]
+            e1 = G[:, 0] / np.linalg.norm(G[:, 0])
+            e2 = np.cross(nrm, e1)
+            ang = np.arctan2(G.T @ e2, G.T @ e1)
+            G = G * np.where(ang < 0, -1.0, 1.0)  # orient into [0, pi)
+            ang = np.mod(ang, np.pi)
+            G = G[:, np.argsort(ang)]
+            for sgn in (1.0, -1.0):
+                p = c + H[:, ~inplane] @ (sgn * np.sign(proj[~inplane]))
+                start = p - G.sum(axis=1)
+                steps = np.concatenate([2 * G, -2 * G], axis=1).T
+                poly = start + np.vstack([np.zeros(3), np.cumsum(steps, axis=0)[:-1]])
+                facets.append(poly)
+                outward.append(sgn * nrm)
+                offsets.append(float(sgn * nrm @ p))
+    verts = np.unique(np.round(np.vstack(facets), 12), axis=0) if facets else c[None, :]
+    return AttainableSet(vertices=verts, facets=facets, normals=np.array(outward).reshape(-1, 3),
+                         offsets=np.array(offsets), volume=volume, centre=c)
+
+
+def _interior_point(A, b):
+    """Chebyshev centre of ``{x : A x <= b}`` (LP), with its radius."""
+    norms = np.linalg.norm(A, axis=1)
+    res = linprog(np.r_[np.zeros(A.shape[1]), -1.0], A_ub=np.hstack([A, norms[:, None]]), b_ub=b,
+                  bounds=[(None, None)] * A.shape[1] + [(0, None)], method="highs")
+    if res.status != 0:
+        return None, 0.0
+    return res.x[:-1], float(res.x[-1])
+
+
+def coverage(B, lower, upper, P) -> float:
+    """Fraction of the attainable volume that the linear allocator ``u = P v`` reaches unsaturated.
+
+    Parameters
+    ----------
+    B : (3, m) array_like
+    lower, upper : (m,) array_like
+    P : (m, 3) array_like
+        A linear allocator (e.g. ``MinimumNorm(B).matrix``).
+
+    Returns
+    -------
+    float
+        ``vol(B P Pi) / vol(attainable set)`` with ``Pi = {v : lower <= P v <= upper}``;
+        0 when ``P`` or ``B P`` is singular (the reached set is flat).
+    """
+    aset = attainable_set(B, lower, upper)
+    B = np.asarray(B, dtype=float)
+    m = B.shape[1]
+    P = as_matrix("P", P, rows=m, cols=3)
+    lo, hi = checks.limits(lower, upper, m)
+    BP = B @ P
+    detBP = abs(np.linalg.det(BP))
+    if aset.volume <= 0 or detBP <= 1e-14 * max(1.0, np.linalg.norm(BP) ** 3):
+        return 0.0
+    A = np.vstack([P, -P])
+    b = np.concatenate([hi, -lo])
+    x0, radius = _interior_point(A, b)
+    if x0 is None or radius <= 1e-12:
+        return 0.0
+    hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), x0)
+    vol = ConvexHull(hs.intersections).volume
+    return float(detBP * vol / aset.volume)

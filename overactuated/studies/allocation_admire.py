@@ -1,0 +1,175 @@
+"""Study ``allocation-admire``: constrained allocation on ADMIRE over a demanding trajectory.
+
+The ADMIRE model (QCAT) at 50 Hz with position and rate limits. The demand sweeps
+roll, pitch and yaw with growing amplitude so that it leaves the attainable moment
+set at times. Six allocators see the same rate-limited box at every sample
+(``[max(lower, u_prev - rate dt), min(upper, u_prev + rate dt)]``): pinv+clip,
+the redistributed pseudo-inverse (cascaded generalised inverse), the daisy chain
+(elevons and rudder, then canard), direct allocation (Bodson's LP), WLS
+(gamma = 1e6) and SLS (lexicographic). Reported: moment error, share of samples
+met exactly, saturation, time per sample; the attainable set with the achieved
+moments. Not a sweep, so it runs in-process (timings would be distorted by
+parallel workers).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..allocation import (
+    Constrained,
+    Direct,
+    MinimumNorm,
+    attainable_set,
+    coverage,
+    daisy_chain,
+    redistributed_pseudo_inverse,
+    simulate,
+)
+from ..allocation.baselines import PinvClip
+from ..allocation.models import admire
+from .registry import StudyContext, StudyResult, study
+
+
+def demand_history(t: np.ndarray) -> np.ndarray:
+    """Roll/pitch/yaw demand whose amplitude grows from 30 % to 140 % of a nominal envelope."""
+    T = t[-1] if t[-1] > 0 else 1.0
+    amp = 0.3 + 1.1 * t / T
+    cl = 3.6 * amp * np.sin(1.3 * t)
+    cm = 1.6 * amp * np.sin(0.6 * t + 0.4) - 0.3
+    cn = 0.5 * amp * np.sin(2.1 * t + 1.0)
+    return np.column_stack([cl, cm, cn])
+
+
+def _boxed(model, fn):
+    """An ``alloc(v, u_prev)`` that calls ``fn(v, lo, hi)`` within the rate-limited box."""
+    step = model.rate_limit * model.dt
+
+    def alloc(v, u_prev):
+        if u_prev is None:
+            lo, hi = model.lower, model.upper
+        else:
+            lo = np.maximum(model.lower, u_prev - step)
+            hi = np.minimum(model.upper, u_prev + step)
+        return fn(v, lo, hi)
+
+    return alloc
+
+
+@study("allocation-admire", "Constrained allocation on ADMIRE: pinv+clip, CGI, daisy chain, direct, WLS, SLS",
+       order=40)
+def run(ctx: StudyContext) -> StudyResult:
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    model = admire()
+    B, lo, hi = model.B, model.lower, model.upper
+    duration = 4.0 if ctx.quick else 30.0
+    t = np.arange(0.0, duration, model.dt)
+    V = demand_history(t)
+    aset = attainable_set(B, lo, hi)
+    outside = ~aset.contains(V)
+    pinv = PinvClip(B, lo, hi)
+    direct_alloc = Direct(B, lo, hi)
+    allocators = {
+        "pinv+clip": _boxed(model, lambda v, a, b: pinv(v, a, b)),
+        "redistributed pinv": _boxed(model, lambda v, a, b: redistributed_pseudo_inverse(B, v, a, b)),
+        "daisy chain": _boxed(model, lambda v, a, b: daisy_chain(B, v, a, b, [[1, 2, 3], [0]])),
+        "direct (LP)": _boxed(model, lambda v, a, b: direct_alloc(v, a, b)),
+        "WLS": Constrained(B, lo, hi, method="wls", rate_limit=model.rate_limit, dt=model.dt),
+        "SLS": Constrained(B, lo, hi, rate_limit=model.rate_limit, dt=model.dt),
+    }
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):  # per-call timings of tiny problems: no BLAS threads
+        sims = {name: simulate(a, V, model.dt, u0=np.zeros(4)) for name, a in allocators.items()}
+    rows = {}
+    for name, sim in sims.items():
+        err = np.linalg.norm(sim.error, axis=1)
+        rows[name] = {
+            "rms_moment_error": float(np.sqrt(np.mean(err ** 2))),
+            "max_moment_error": float(err.max()),
+            "exact_fraction": float(sim.exact.mean()),
+            "mean_saturated_actuators": float(np.mean(np.sum(sim.saturation != 0, axis=1))),
+            "rate_saturation_fraction": float(np.mean(np.any(np.abs(sim.saturation) == 1, axis=1))),
+            "median_us_per_sample": float(np.median(sim.seconds) * 1e6),
+            "p99_us_per_sample": float(np.percentile(sim.seconds, 99) * 1e6),
+        }
+    cov = coverage(B, lo, hi, MinimumNorm(B).matrix)
+    numbers = {
+        "samples": int(t.size), "dt": model.dt, "outside_attainable_fraction": float(outside.mean()),
+        "attainable_volume": aset.volume, "attainable_facets": len(aset.facets),
+        "attainable_vertices": int(len(aset.vertices)), "pinv_coverage": cov, "methods": rows,
+    }
+
+    # Figures: error histories; attainable set (3-D) with achieved moments; a Cl-Cn view.
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for name, sim in sims.items():
+        ax.plot(t, np.linalg.norm(sim.error, axis=1), label=name, lw=1)
+    ax.fill_between(t, 0, 1, where=outside, transform=ax.get_xaxis_transform(), color="0.9",
+                    label="demand outside attainable set")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("|v - B u|")
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title("ADMIRE: moment error per allocator (rate and position limits)")
+    fig.tight_layout()
+    f1 = ctx.figure_path("moment_error")
+    fig.savefig(f1, dpi=120)
+    plt.close(fig)
+
+    fig = plt.figure(figsize=(11, 5))
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.add_collection3d(Poly3DCollection(aset.facets, alpha=0.15, facecolor="tab:blue", edgecolor="k",
+                                         lw=0.4))
+    for name, c in (("pinv+clip", "tab:red"), ("SLS", "tab:green")):
+        a = sims[name].achieved
+        ax.scatter(a[:, 0], a[:, 1], a[:, 2], s=2, color=c, label=name)
+    ax.scatter(V[:, 0], V[:, 1], V[:, 2], s=1, color="0.5", label="demand")
+    allpts = np.vstack([aset.vertices, V])
+    ax.set_xlim(allpts[:, 0].min(), allpts[:, 0].max())
+    ax.set_ylim(allpts[:, 1].min(), allpts[:, 1].max())
+    ax.set_zlim(allpts[:, 2].min(), allpts[:, 2].max())
+    ax.set_xlabel("Cl")
+    ax.set_ylabel("Cm")
+    ax.set_zlabel("Cn")
+    ax.legend(fontsize=7)
+    ax.set_title("attainable moment set and achieved moments")
+    ax2 = fig.add_subplot(1, 2, 2)
+    from scipy.spatial import ConvexHull
+
+    proj = aset.vertices[:, [0, 2]]
+    hull = ConvexHull(proj)
+    loop = np.r_[hull.vertices, hull.vertices[0]]
+    ax2.plot(proj[loop, 0], proj[loop, 1], "k-", lw=1, label="attainable set (projection)")
+    ax2.plot(V[:, 0], V[:, 2], ".", ms=1.5, color="0.6", label="demand")
+    for name, c in (("pinv+clip", "tab:red"), ("direct (LP)", "tab:orange"), ("SLS", "tab:green")):
+        a = sims[name].achieved
+        ax2.plot(a[:, 0], a[:, 2], ".", ms=1.5, color=c, label=name)
+    ax2.set_xlabel("Cl")
+    ax2.set_ylabel("Cn")
+    ax2.legend(fontsize=7, markerscale=5)
+    ax2.set_title("Cl-Cn projection")
+    fig.tight_layout()
+    f2 = ctx.figure_path("attainable_set")
+    fig.savefig(f2, dpi=120)
+    plt.close(fig)
+
+    lines = [
+        f"ADMIRE at 50 Hz, {t.size} samples; the demand is outside the attainable set in "
+        f"{100 * outside.mean():.1f} % of them (position limits; the rate limits shrink the set further).",
+        f"Attainable set: volume {aset.volume:.4g}, {len(aset.facets)} facets, "
+        f"{len(aset.vertices)} vertices; "
+        f"the pseudo-inverse reaches {100 * cov:.1f} % of it unsaturated (QCAT's coverage ratio).",
+        "",
+        "| allocator | RMS moment error | max error | exact samples | saturated actuators (mean) "
+        "| median us/sample | p99 us/sample |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, r in rows.items():
+        lines.append(f"| {name} | {r['rms_moment_error']:.4g} | {r['max_moment_error']:.4g} | "
+                     f"{100 * r['exact_fraction']:.1f} % | {r['mean_saturated_actuators']:.2f} | "
+                     f"{r['median_us_per_sample']:.1f} | {r['p99_us_per_sample']:.1f} |")
+    lines += ["", "Times are wall-clock per call from Python on a shared machine (medians are noisy); "
+              "`benchmarks/allocation.py` has the latency benchmark."]
+    return StudyResult(title="Constrained allocation on ADMIRE", markdown="\n".join(lines), numbers=numbers,
+                       figures=[f1, f2])
