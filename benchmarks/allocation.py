@@ -16,13 +16,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 
 import numpy as np
 from threadpoolctl import threadpool_limits
-
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
 from overactuated.allocation import Constrained, MinimumNorm  # noqa: E402
 from overactuated.allocation.baselines import PinvClip  # noqa: E402
@@ -96,7 +93,7 @@ def run_case(model, N, K, brute_max):
     dev_ref = max(np.max(np.abs(res[i].u - r.u)) for i, r in zip(idx, rres))
     dev_bf = None
     if B.shape[1] <= brute_max:
-        from test_allocation_reference import sls_reference
+        from overactuated.allocation.exhaustive import sls_reference
 
         sel = idx[: max(4, K // 5)] if B.shape[1] > 5 else idx
         dev_bf = max(np.max(np.abs(res[i].u - sls_reference(B, V[i], lo, hi))) for i in sel)

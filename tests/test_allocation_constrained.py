@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_allocation_reference import sls_reference, wls_reference
 
 from overactuated.allocation import Constrained, MinimumNorm, simulate
+from overactuated.allocation.exhaustive import sls_reference, wls_reference
 from overactuated.errors import (
     BoundsError,
     InputError,

@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 from test_allocation_constrained import ADMIRE_B, ADMIRE_HI, ADMIRE_LO
-from test_allocation_reference import sls_reference
 
 from overactuated.allocation import Direct
+from overactuated.allocation.exhaustive import sls_reference
 from overactuated.studies import run_studies
 
 

@@ -1,0 +1,127 @@
+"""Brute-force reference for lexicographic bounded least squares (small cases).
+
+``lexicographic_bruteforce`` enumerates every active set (each actuator at its
+lower limit, its upper limit or free) and is the independent reference the
+allocation tests and benchmark compare the fast and CVXPY paths against. It is exponential in the
+number of actuators and meant for m <= 6.
+
+Why enumeration finds the optimum: at each level the optimal set is a polytope;
+at one of its vertices the free actuators are determined uniquely by the level's
+least-squares conditions and the equalities of the levels above, so the
+stationary point of that face (computed below by a null-space least squares) is
+the optimum, and every other primal-feasible stationary point has an objective
+at least as large.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import lsq_linear
+
+from ..errors import ComputationError
+
+
+def lexicographic_bruteforce(levels, lower, upper, *, tol=1e-10):
+    """Minimise ``||C_1 u - d_1||^2``, then ``||C_2 u - d_2||^2`` among minimisers, ... in a box.
+
+    ``levels`` is a list of ``(C, d)``; the last level must be strictly convex in u
+    (full column rank C) so that the answer is unique. Returns u.
+    """
+    lower = np.asarray(lower, float)
+    upper = np.asarray(upper, float)
+    m = lower.size
+    fixed_always = lower == upper
+    choices = [("L",) if fixed_always[i] else ("L", "U", "F") for i in range(m)]
+    patterns = list(itertools.product(*choices))
+    E = np.zeros((0, m))
+    e = np.zeros(0)
+    u_best = None
+    for C, d in levels:
+        C = np.asarray(C, float)
+        d = np.asarray(d, float)
+        best = np.inf
+        best_free = -1
+        u_best = None
+        for pat in patterns:
+            u = np.empty(m)
+            free = np.array([p == "F" for p in pat])
+            u[~free] = np.where(np.array(pat)[~free] == "L", lower[~free], upper[~free])
+            F = np.flatnonzero(free)
+            A = np.flatnonzero(~free)
+            rhs_c = d - C[:, A] @ u[A]
+            if F.size:
+                if E.shape[0]:
+                    rhs_e = e - E[:, A] @ u[A]
+                    EF = E[:, F]
+                    z0 = np.linalg.lstsq(EF, rhs_e, rcond=None)[0]
+                    if np.linalg.norm(EF @ z0 - rhs_e) > tol * max(1.0, np.linalg.norm(rhs_e)) * 100:
+                        continue
+                    N = sla.null_space(EF)
+                else:
+                    z0 = np.zeros(F.size)
+                    N = np.eye(F.size)
+                if N.shape[1]:
+                    CN = C[:, F] @ N
+                    w = np.linalg.lstsq(CN, rhs_c - C[:, F] @ z0, rcond=None)[0]
+                    z = z0 + N @ w
+                else:
+                    z = z0
+                if np.any(z < lower[F] - 1e-9) or np.any(z > upper[F] + 1e-9):
+                    continue
+                u[F] = np.clip(z, lower[F], upper[F])
+            elif E.shape[0]:
+                if np.linalg.norm(E @ u - e) > 1e-8 * max(1.0, np.linalg.norm(e)):
+                    continue
+            obj = float(np.sum((C @ u - d) ** 2))
+            # Ties within round-off: prefer the larger face (more free actuators), whose
+            # stationary point is the more accurate one when both are feasible.
+            tie = u_best is not None and abs(obj - best) <= 1e-14 * max(1.0, best)
+            if u_best is None or obj < best - 1e-14 * max(1.0, best) or (tie and F.size > best_free):
+                best = obj
+                best_free = F.size
+                u_best = u.copy()
+        if u_best is None:
+            raise ComputationError("no feasible active set found: the limits or levels are inconsistent")
+        E = np.vstack([E, C])
+        e = np.concatenate([e, C @ u_best])
+    return u_best
+
+
+def sls_reference(B, v, lower, upper, *, axis_weight=None, weight=None, preferred=None, priorities=None):
+    """SLS (and prioritised SLS) answer by brute force, in the library's notation."""
+    B = np.asarray(B, float)
+    n, m = B.shape
+    Wv = np.eye(n) if axis_weight is None else np.asarray(axis_weight, float)
+    Wu = np.eye(m) if weight is None else np.asarray(weight, float)
+    up = np.zeros(m) if preferred is None else np.asarray(preferred, float)
+    groups = [list(range(n))] if priorities is None else [list(g) for g in priorities]
+    levels = []
+    for g in groups:
+        Wg = Wv[np.ix_(g, g)]
+        levels.append((Wg @ B[g], Wg @ v[g]))
+    levels.append((Wu, Wu @ up))
+    return lexicographic_bruteforce(levels, lower, upper)
+
+
+def wls_reference(B, v, lower, upper, *, gamma, axis_weight=None, weight=None, preferred=None):
+    """QCAT's WLS answer by bounded least squares on the stacked (well-conditioned) system."""
+    B = np.asarray(B, float)
+    n, m = B.shape
+    Wv = np.eye(n) if axis_weight is None else np.asarray(axis_weight, float)
+    Wu = np.eye(m) if weight is None else np.asarray(weight, float)
+    up = np.zeros(m) if preferred is None else np.asarray(preferred, float)
+    lower = np.asarray(lower, float)
+    upper = np.asarray(upper, float)
+    A = np.vstack([np.sqrt(gamma) * Wv @ B, Wu])
+    b = np.concatenate([np.sqrt(gamma) * Wv @ v, Wu @ up])
+    # lsq_linear needs lower < upper: eliminate stuck actuators first.
+    fixed = lower == upper
+    u = np.where(fixed, lower, 0.0)
+    if (~fixed).any():
+        free = ~fixed
+        u[free] = lsq_linear(A[:, free], b - A[:, fixed] @ u[fixed], bounds=(lower[free], upper[free]),
+                             method="bvls", tol=1e-15, lsmr_tol=None).x
+    return u
