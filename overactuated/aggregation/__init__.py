@@ -1,0 +1,65 @@
+"""Adaptive actuator aggregation (thesis chapter V.A) with a certified bound.
+
+Public entry points (imported lazily, so ``import overactuated.aggregation`` is cheap):
+
+- :func:`aggregate`, :class:`AggregationResult`, :class:`Insertion`: place k actuators
+  on a :mod:`overactuated.fem` structure by ``strategy="greedy"`` (the thesis'
+  Hamdan-Nayfeh rule), ``"spread-qp"`` (one convex QP per insertion, swap polish) or
+  ``"relax"`` (Joshi-Boyd relaxation, rounding, swaps); ``placement.py``.
+- Measures on the modal influence ``S = Phi_r^T B``: :func:`hamdan_nayfeh`,
+  :func:`static_authority`, :func:`modal_gramian`, :func:`gramian_authority`,
+  :func:`gramian_atoms`; ``measures.py``.
+- The core on a candidate influence matrix: :class:`Atoms` (``atoms.py``),
+  :func:`relax`, :func:`certified_bound`, :func:`round_relaxation`
+  (``relaxation.py``), :class:`SpreadQP` (``spread_qp.py``),
+  :func:`greedy_hamdan_nayfeh` (``greedy.py``), :func:`swap_refine`,
+  :func:`best_addition` (``swaps.py``), :func:`exhaustive_search`
+  (``exhaustive.py``), spacing combinatorics :func:`max_weight_spaced`,
+  :func:`max_spaced_count` (``candidates.py``).
+- :func:`cantilever_modes`: closed-form Euler-Bernoulli cantilever modes (``analytic.py``).
+"""
+
+from importlib import import_module
+
+_WHERE = {
+    "aggregate": "placement",
+    "AggregationResult": "placement",
+    "Insertion": "placement",
+    "candidate_influence": "placement",
+    "hamdan_nayfeh": "measures",
+    "static_authority": "measures",
+    "StaticAuthority": "measures",
+    "modal_gramian": "measures",
+    "gramian_atoms": "measures",
+    "gramian_authority": "measures",
+    "GramianAuthority": "measures",
+    "Atoms": "atoms",
+    "relax": "relaxation",
+    "Relaxation": "relaxation",
+    "certified_bound": "relaxation",
+    "round_relaxation": "relaxation",
+    "SpreadQP": "spread_qp",
+    "gaussian_kernel_factor": "spread_qp",
+    "greedy_hamdan_nayfeh": "greedy",
+    "swap_refine": "swaps",
+    "best_addition": "swaps",
+    "exhaustive_search": "exhaustive",
+    "ExhaustiveResult": "exhaustive",
+    "max_weight_spaced": "candidates",
+    "max_spaced_count": "candidates",
+    "default_candidates": "candidates",
+    "cantilever_modes": "analytic",
+    "cantilever_roots": "analytic",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name):
+    if name in _WHERE:
+        return getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

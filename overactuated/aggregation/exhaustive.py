@@ -1,0 +1,72 @@
+"""Exhaustive search of the best k-subset for small cases (the tests' reference)."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from math import comb
+
+import numpy as np
+
+from ..errors import InfeasibleError, InputError
+from .atoms import Atoms
+from .candidates import effective
+
+
+@dataclass(frozen=True)
+class ExhaustiveResult:
+    """Best subset found by enumeration.
+
+    Attributes
+    ----------
+    subset : (k,) int ndarray
+        Indices of the maximiser, ascending.
+    value : float
+        Its measure ``log det(sum A_j)``.
+    n_feasible : int
+        Number of k-subsets that respect the spacing.
+    """
+
+    subset: np.ndarray
+    value: float
+    n_feasible: int
+
+
+def exhaustive_search(atoms: Atoms, x: np.ndarray, k: int, spacing: float | None = None, *,
+                      max_subsets: int = 2_000_000, chunk: int = 100_000) -> ExhaustiveResult:
+    """Maximise ``log det(sum_{j in S} A_j)`` over all k-subsets with pairwise spacing.
+
+    Enumerates ``C(N, k)`` subsets in chunks and evaluates them vectorised.
+
+    Raises
+    ------
+    InputError
+        If ``C(N, k)`` exceeds ``max_subsets``.
+    InfeasibleError
+        If no subset respects the spacing.
+    """
+    n = atoms.n
+    total = comb(n, k)
+    if total > max_subsets:
+        raise InputError(f"exhaustive search of C({n}, {k}) = {total} subsets exceeds "
+                         f"max_subsets = {max_subsets}")
+    best_val, best_sub, feasible = -np.inf, None, 0
+    it = itertools.combinations(range(n), k)
+    while True:
+        block = np.fromiter(itertools.chain.from_iterable(itertools.islice(it, chunk)), dtype=int)
+        if block.size == 0:
+            break
+        subs = block.reshape(-1, k)
+        if spacing and k > 1:
+            ok = np.all(np.diff(x[subs], axis=1) >= effective(spacing), axis=1)
+            subs = subs[ok]
+        if subs.size == 0:
+            continue
+        feasible += subs.shape[0]
+        vals = atoms.log_det_many(subs)
+        i = int(np.argmax(vals))
+        if best_sub is None or vals[i] > best_val:
+            best_val, best_sub = float(vals[i]), subs[i].copy()
+    if best_sub is None:
+        raise InfeasibleError(f"no {k}-subset of the {n} candidates respects min_spacing = {spacing}")
+    return ExhaustiveResult(best_sub, best_val, feasible)

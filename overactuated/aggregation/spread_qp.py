@@ -1,0 +1,226 @@
+"""Spread-penalised QP insertion of actuators (the library's replacement of the greedy rule).
+
+Each insertion solves, over relaxed weights ``w`` on the N candidates,
+
+    maximise   g^T w - lambda (w + p)^T K (w + p)
+    s.t.       0 <= w <= u,   sum w = b,
+
+where
+
+- ``g`` is the marginal gain of the measure at the current set, linearised at the
+  regularised sum ``A_k + eps I``: ``g_j = log det(I + (A_k + eps I)^-1 A_j)``
+  (``log(1 + s_j^T (S_k S_k^T + eps I)^-1 s_j)`` for the static measure), refreshed
+  every insertion and scaled to a largest free value of 1, so that ``lambda`` is
+  relative to the best gain;
+- ``K = F F^T`` is a positive semidefinite Gaussian proximity kernel of width
+  ``spread``, ``p`` the indicator of the actuators already placed: ``w^T K w``
+  spreads the weight of this insertion, ``2 w^T K p`` repels it from placed ones;
+- ``u`` is 0 on candidates closer than the minimum spacing to a placed actuator
+  (hard spacing) and 1 elsewhere; ``b`` is the batch size (default 1).
+
+The kernel is the convolution of Gaussian bumps on a grid of centres ``t_m``,
+``F_jm = c exp(-(x_j - t_m)^2 / spread^2)`` (sparse, truncated at 3 widths), so it
+is positive semidefinite by construction and the penalty is written
+``sum_squares(F^T w)``, which CVXPY compiles fast. The problem is built once
+with Parameters (DPP) and re-solved per insertion (OSQP, warm started; Clarabel
+as fallback). The solution is rounded to the best vertex of the QP's objective
+in the support of ``w`` that keeps the remaining actuators placeable; a swap
+polish (:mod:`~overactuated.aggregation.swaps`) may follow.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InfeasibleError, SolverError
+from .atoms import Atoms
+from .candidates import free_mask, max_spaced_count
+
+
+def gaussian_kernel_factor(x: np.ndarray, width: float) -> sp.csr_matrix:
+    """Sparse F (N x M) with ``F F^T`` a Gaussian proximity kernel of the given width.
+
+    ``(F F^T)_ij ~ exp(-(x_i - x_j)^2 / (2 width^2))`` with unit diagonal (up to the
+    grid of centres, spacing width / 2, and truncation at 3 widths).
+    """
+    h = width / 2.0
+    t = np.arange(x[0] - 3 * width, x[-1] + 3 * width + h, h)
+    lo = np.searchsorted(t, x - 3 * width, side="left")
+    hi = np.searchsorted(t, x + 3 * width, side="right")
+    counts = hi - lo
+    rows = np.repeat(np.arange(x.size), counts)
+    cols = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)]) if x.size else np.zeros(0, int)
+    vals = np.exp(-((x[rows] - t[cols]) / width) ** 2)
+    # int exp(-(x-t)^2/w^2) exp(-(y-t)^2/w^2) dt = sqrt(pi/2) w exp(-(x-y)^2/(2 w^2)).
+    vals *= np.sqrt(h / (np.sqrt(np.pi / 2.0) * width))
+    return sp.csr_matrix((vals, (rows, cols)), shape=(x.size, t.size))
+
+
+@dataclass(frozen=True)
+class QPStep:
+    """One solved insertion: the chosen candidates, the QP objective and the solve time."""
+
+    chosen: np.ndarray
+    objective: float
+    solve_time: float
+
+
+class SpreadQP:
+    """The insertion QP (module docstring), built once and re-solved per insertion.
+
+    Screening keeps the solved problem small and exact: with ``K`` entrywise
+    non-negative (Gaussian bumps), the KKT conditions give ``c_j >= nu`` on the
+    support of ``w`` and ``nu >= c_(b+1) - 2 lambda b max K_jj`` (``c_(b+1)`` the
+    (b+1)-th largest coefficient among free candidates, one of which is below its
+    upper bound). So only candidates with ``c_j >= c_(b+1) - 2 lambda b max K_jj`` can
+    carry weight; the QP is solved on them, in a buffer of ``buffer`` variables
+    whose data (``c``, ``u`` and the rows of F) are Parameters. When more survive
+    the screening, the problem over all candidates (built once, on first need) is
+    solved instead.
+
+    Parameters
+    ----------
+    x : (N,) ndarray
+        Candidate positions, strictly increasing.
+    spread : float
+        Width of the proximity kernel.
+    penalty : float
+        ``lambda``, relative to the largest gain.
+    batch : int
+        Actuators inserted per QP.
+    solver : {"CLARABEL", "OSQP"}
+    buffer : int
+        Size of the screened problem.
+    """
+
+    def __init__(self, x: np.ndarray, spread: float, penalty: float, *, batch: int = 1,
+                 solver: str = "CLARABEL", buffer: int = 256):
+        self.x = x
+        self.F = gaussian_kernel_factor(x, spread)
+        self.Fd = None
+        self.kdiag = np.asarray(self.F.multiply(self.F).sum(axis=1)).ravel()
+        self.penalty = float(penalty)
+        self.batch = int(batch)
+        self.solver = solver
+        self.buffer = int(min(buffer, x.size))
+        self._tiers = {}
+        self._full = None
+        self.last_size = 0
+
+    def _build(self, n: int, *, parametric_factor: bool):
+        w = cp.Variable(n)
+        c = cp.Parameter(n)
+        u = cp.Parameter(n, nonneg=True)
+        lam = cp.Parameter(nonneg=True)
+        b = cp.Parameter(nonneg=True)
+        if parametric_factor:
+            # sqrt(lambda) F as one Parameter keeps the problem DPP; the image y = F^T w
+            # as a variable keeps the quadratic term diagonal (sum_squares of a
+            # parametric product would be expanded into a dense n x n matrix).
+            Fp = cp.Parameter((n, self.F.shape[1]))
+            y = cp.Variable(self.F.shape[1])
+            obj = c @ w - cp.sum_squares(y)
+            extra = [y == Fp.T @ w]
+        else:
+            Fp = None
+            obj = c @ w - lam * cp.sum_squares(self.F.T @ w)
+            extra = []
+        prob = cp.Problem(cp.Maximize(obj), [w >= 0, w <= u, cp.sum(w) == b] + extra)
+        return {"prob": prob, "w": w, "c": c, "u": u, "lam": lam, "b": b, "F": Fp}
+
+    def _solve(self, P) -> np.ndarray:
+        errors = []
+        order = [self.solver] + [s for s in ("CLARABEL", "OSQP") if s != self.solver]
+        for solver in order:
+            try:
+                P["prob"].solve(solver=solver, **({"warm_start": True} if solver == "OSQP" else {}))
+            except cp.error.SolverError as exc:
+                errors.append(f"{solver}: {exc}")
+                continue
+            if P["prob"].status in ("optimal", "optimal_inaccurate") and P["w"].value is not None:
+                return np.asarray(P["w"].value)
+            errors.append(f"{solver}: status {P['prob'].status}")
+        raise SolverError(f"the spread QP failed: {'; '.join(errors)}")
+
+    def solve_qp(self, c: np.ndarray, free: np.ndarray, b: int) -> tuple[np.ndarray, float]:
+        """Solve the insertion QP for coefficients ``c`` (exact screening); return w, objective."""
+        cf = np.where(free, c, -np.inf)
+        nfree = int(free.sum())
+        ref = np.partition(cf, -min(b + 1, nfree))[-min(b + 1, nfree)] if nfree > b else -np.inf
+        keep = free & (cf >= ref - 2.0 * self.penalty * b * self.kdiag.max() - 1e-12)
+        self.last_size = int(keep.sum())
+        w = np.zeros(self.x.size)
+        size = next((t for t in (self.buffer, 8 * self.buffer) if self.last_size <= t <= nfree), None)
+        if size is not None:
+            # The buffer holds the `size` best free candidates, a superset of the
+            # screened ones: no padding (fixed variables slow interior-point solvers).
+            if size not in self._tiers:
+                self._tiers[size] = self._build(size, parametric_factor=True)
+            P = self._tiers[size]
+            idx = np.sort(np.argpartition(-cf, size - 1)[:size])
+            cv, uv = c[idx], np.ones(idx.size)
+            P["F"].value = np.sqrt(self.penalty) * self.F[idx].toarray()
+        else:
+            if self._full is None:
+                self._full = self._build(self.x.size, parametric_factor=False)
+            P = self._full
+            idx = np.arange(self.x.size)
+            cv, uv = c, free.astype(float)
+        P["c"].value, P["u"].value = cv, uv
+        P["lam"].value, P["b"].value = self.penalty, float(b)
+        sol = self._solve(P)
+        self.last_iterations = P["prob"].solver_stats.num_iters
+        w[idx] = np.clip(sol, 0.0, None)
+        return w, float(P["prob"].value)
+
+    def step(self, atoms: Atoms, chosen, k: int, spacing: float | None, *, eps: float = 1e-8) -> QPStep:
+        """Insert ``min(batch, k - len(chosen))`` actuators after ``chosen``."""
+        t0 = time.perf_counter()
+        chosen = [int(c) for c in chosen]
+        b = min(self.batch, k - len(chosen))
+        free = free_mask(self.x, chosen, spacing)
+        if not free.any():
+            raise InfeasibleError(f"no free candidate left for actuator {len(chosen) + 1} of {k} "
+                                  f"under min_spacing = {spacing}")
+        g = atoms.gains(atoms.total(chosen), eps)
+        # Scaled to [0, 1] over the free candidates (a shift does not change the QP as
+        # sum w is fixed), so that lambda is relative to the spread of the gains.
+        gmax, gmin = float(np.max(g[free])), float(np.min(g[free]))
+        ghat = (g - gmin) / (gmax - gmin) if gmax > gmin else np.zeros_like(g)
+        p = np.zeros(self.x.size)
+        p[chosen] = 1.0
+        c = ghat - 2.0 * self.penalty * (self.F @ (self.F.T @ p))
+        w, objective = self.solve_qp(c, free, b)
+        vertex = c - self.penalty * self.kdiag
+        new: list[int] = []
+        support = w > 1e-3 * max(w.max(), 1e-300)
+        for _ in range(b):
+            cur = chosen + new
+            free_now = free_mask(self.x, cur, spacing)
+            pick = None
+            # Best vertex in the QP's support first, then anywhere free.
+            for pool in (support & free_now, free_now):
+                for j in np.argsort(-np.where(pool, vertex, -np.inf), kind="stable"):
+                    if not pool[j]:
+                        break
+                    need = k - len(cur) - 1
+                    if need <= 0 or max_spaced_count(self.x, spacing,
+                                                     free_mask(self.x, cur + [int(j)], spacing)) >= need:
+                        pick = int(j)
+                        break
+                if pick is not None:
+                    break
+            if pick is None:
+                raise InfeasibleError(f"no free candidate keeps {k} actuators placeable under "
+                                      f"min_spacing = {spacing}")
+            new.append(pick)
+            # Inside a batch, later picks see the earlier ones through the kernel.
+            e = np.zeros(self.x.size)
+            e[pick] = 1.0
+            vertex = vertex - 2.0 * self.penalty * (self.F @ (self.F.T @ e))
+        return QPStep(np.array(new, dtype=int), objective, time.perf_counter() - t0)
