@@ -19,7 +19,7 @@ Public entry points (imported lazily, so ``import overactuated.aggregation`` is 
 - :func:`cantilever_modes`: closed-form Euler-Bernoulli cantilever modes (``analytic.py``).
 """
 
-from importlib import import_module
+from .._lazy import lazy_namespace
 
 _WHERE = {
     "aggregate": "placement",
@@ -52,14 +52,4 @@ _WHERE = {
     "cantilever_roots": "analytic",
 }
 
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name):
-    if name in _WHERE:
-        return getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__, __all__ = lazy_namespace(__name__, _WHERE)

@@ -10,7 +10,7 @@ Public entry points (imported lazily, so ``import overactuated.esa`` stays cheap
 - :func:`gain_lower_bound`: a convex lower bound on ``||K||_F`` over orthonormal targets.
 """
 
-from importlib import import_module
+from .._lazy import lazy_namespace
 
 _WHERE = {
     "assign": "first_order",
@@ -21,16 +21,8 @@ _WHERE = {
     "patel_toda_bound": "robustness",
     "gain_lower_bound": "bounds",
     "minimize_orthogonal": "orthogonal",
+    "place_underactuated": "underactuated",
+    "UnderactuatedSolution": "underactuated",
 }
 
-__all__ = sorted(_WHERE)
-
-
-def __getattr__(name):
-    if name in _WHERE:
-        return getattr(import_module(f"{__name__}.{_WHERE[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__getattr__, __dir__, __all__ = lazy_namespace(__name__, _WHERE)

@@ -1,0 +1,28 @@
+"""Lazy package namespaces: public names resolved from submodules on first access.
+
+Keeps ``import overactuated.esa`` (and friends) cheap: CVXPY and friends load only
+when a name that needs them is used.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+
+
+def lazy_namespace(package: str, where: dict[str, str]):
+    """Return ``(__getattr__, __dir__, __all__)`` for ``package``.
+
+    ``where`` maps each public name to the submodule (relative to ``package``)
+    that defines it.
+    """
+    names = sorted(where)
+
+    def __getattr__(name):
+        if name in where:
+            return getattr(import_module(f"{package}.{where[name]}"), name)
+        raise AttributeError(f"module {package!r} has no attribute {name!r}")
+
+    def __dir__():
+        return names
+
+    return __getattr__, __dir__, names
