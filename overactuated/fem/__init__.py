@@ -1,0 +1,46 @@
+"""Finite element models shaped for control design (thesis chapter V).
+
+- :class:`Beam` (Euler-Bernoulli, Hermite cubic) and :class:`TorsionShaft` (linear
+  torsion elements) with per-element properties and sparse, vectorised assembly.
+- ``structure.modes(k)`` -> :class:`Modes` through a well-conditioned
+  element-relative formulation (accurate to ~1e-12 where factoring the assembled
+  stiffness loses the low modes' digits), ``Modes.at(x)`` / ``Modes.slope_at(x)``.
+- Actuators giving columns of B: :class:`PointForce`, :class:`PointMoment`,
+  :class:`MomentPair`, :class:`DistributedForce`, :class:`DistributedTorque`;
+  ``structure.influence(actuators)``.
+- Damping: :class:`Rayleigh`, :class:`ModalDamping`; ``structure.system(...)`` (full
+  order) and ``structure.reduce(n_modes, ...)`` (modal) -> ``MechanicalSystem``.
+- Model updating: :func:`fit_properties`; the morphing wing of thesis V.B:
+  :func:`morphing_wing`.
+"""
+
+from .actuators import (
+    DistributedForce,
+    DistributedTorque,
+    MomentPair,
+    PointForce,
+    PointMoment,
+)
+from .damping import ModalDamping, Rayleigh
+from .modes import Modes
+from .structures import Beam, TorsionShaft
+from .updating import PropertyFit, fit_properties
+from .wing import MorphingWing, morphing_wing, morphing_wing_model
+
+__all__ = [
+    "Beam",
+    "TorsionShaft",
+    "Modes",
+    "PointForce",
+    "PointMoment",
+    "MomentPair",
+    "DistributedForce",
+    "DistributedTorque",
+    "Rayleigh",
+    "ModalDamping",
+    "fit_properties",
+    "PropertyFit",
+    "morphing_wing",
+    "morphing_wing_model",
+    "MorphingWing",
+]

@@ -1,0 +1,229 @@
+"""FE model updating: fit element properties to measured natural frequencies.
+
+The chosen properties are scaled by multipliers ``s_j = exp(p_j)`` (one per group
+of elements), bounded ``lower <= s_j <= upper`` and regularised toward the
+nominal model (``p = 0``). ``scipy.optimize.least_squares`` minimises
+
+    sum_i w_i^2 ((omega_i(p) - omega_i^meas) / omega_i^meas)^2 + rho sum_j p_j^2
+
+with the analytic eigenvalue sensitivities (Fox & Kapoor 1968; for mass-normalised
+``phi``): ``d omega^2 = phi^T (dK - omega^2 dM) phi``. A stiffness property scales
+its elements' ``k_e`` linearly and a mass property their ``m_e``, so
+
+    d omega_i / d p_j = (sum_{e in j} phi_i^T k_e phi_i)  / (2 omega_i)    (stiffness)
+                      = -omega_i (sum_{e in j} phi_i^T m_e phi_i) / 2      (mass).
+
+With more parameters than frequencies the regularisation picks the solution
+nearest the nominal model (log-multipliers of least norm); its weight ``rho`` is
+small by default so the frequencies are matched to ~1e-9 where they can be.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..errors import BoundsError, InputError, describe
+from ..validation import as_vector
+
+
+@dataclass(frozen=True, eq=False)
+class PropertyFit:
+    """Result of :func:`fit_properties`.
+
+    Attributes
+    ----------
+    structure : Beam or TorsionShaft
+        The updated structure.
+    values : dict
+        Fitted per-element values of each varied property (name -> (n_elements,)).
+    multipliers : dict
+        Fitted multiplier per group (name -> (n_groups,)); value = nominal * multiplier.
+    groups : dict
+        Group label of each element (name -> (n_elements,) int).
+    frequencies : (k,) ndarray
+        Frequencies of the updated model (the modes matched, rad/s).
+    measured : (k,) ndarray
+    residuals : (k,) ndarray
+        Relative frequency errors ``omega / omega_meas - 1``.
+    cost : float
+        Final least-squares objective (frequency and regularisation terms).
+    success : bool
+        ``least_squares`` converged and the parameters are inside the bounds.
+    message : str
+    nfev : int
+    """
+
+    structure: object
+    values: dict
+    multipliers: dict
+    groups: dict
+    frequencies: np.ndarray
+    measured: np.ndarray
+    residuals: np.ndarray
+    cost: float
+    success: bool
+    message: str
+    nfev: int
+
+
+def _groups(structure, vary):
+    n = structure.n_elements
+    props = structure.properties
+    if isinstance(vary, str):
+        vary = [vary]
+    if not isinstance(vary, dict):
+        try:
+            vary = {name: None for name in vary}
+        except TypeError as exc:
+            raise InputError(f"vary must be property names or a dict name -> groups; "
+                             f"got {describe(vary)}") from exc
+    if not vary:
+        raise InputError("vary must name at least one property")
+    out = {}
+    for name, g in vary.items():
+        if name not in props:
+            raise InputError(f"vary: unknown property {name!r}; the structure has {sorted(props)}")
+        if g is None:
+            labels = np.arange(n)
+        else:
+            labels = np.asarray(g)
+            if labels.shape != (n,) or not np.issubdtype(labels.dtype, np.integer) or labels.min() < 0:
+                raise InputError(f"vary[{name!r}] must be None or {n} non-negative integer group "
+                                 f"labels (one per element); got {describe(g)}")
+            _, labels = np.unique(labels, return_inverse=True)
+        out[name] = labels
+    return out
+
+
+def fit_properties(structure, measured, *, vary, bounds=(0.1, 10.0), regularization=1e-6,
+                   weights=None, polish=True) -> PropertyFit:
+    """Adjust element properties so the lowest elastic frequencies match ``measured``.
+
+    Parameters
+    ----------
+    structure : Beam or TorsionShaft
+        Nominal model (its properties are the regularisation target and the start).
+    measured : (k,) array_like
+        Measured frequencies (rad/s) of the k lowest elastic modes, ascending.
+    vary : str, sequence of str, or dict
+        Properties to adjust (constructor names, e.g. ``"E"``, ``"J"``,
+        ``"polar_inertia"``). A name alone gives each element its own multiplier; a
+        dict ``{name: labels}`` shares one multiplier among elements with equal label.
+    bounds : (float, float)
+        Lower and upper multiplier of the nominal values, ``0 < lower <= 1 <= upper``.
+    regularization : float
+        Weight ``rho >= 0`` of ``sum p_j^2`` (``p = log multiplier``).
+    weights : (k,) array_like, optional
+        Weights of the relative frequency residuals (default 1).
+    polish : bool
+        After the regularised fit, take minimum-norm Gauss-Newton steps on the
+        frequency residuals alone (``dp = -J^+ r``, clipped to the bounds) until they
+        vanish: the exact match nearest the regularised solution, so a small bias of
+        the regularisation (relative residuals ~ ``rho``) does not remain. Only done
+        when there are at least as many parameters as frequencies.
+
+    Returns
+    -------
+    PropertyFit
+
+    Raises
+    ------
+    InputError
+        Unknown property, bad groups, non-positive or non-ascending measured values,
+        more measured frequencies than the model has elastic modes.
+    BoundsError
+        Bounds not ``0 < lower <= 1 <= upper``.
+    """
+    meas = as_vector("measured", measured)
+    if np.any(meas <= 0):
+        raise InputError(f"measured must be positive frequencies; got min {meas.min():.3g}")
+    if np.any(np.diff(meas) < 0):
+        raise InputError("measured must be ascending (the lowest modes, in order)")
+    k = meas.size
+    nr = structure.n_rigid
+    if k > structure.n_dof - nr:
+        raise InputError(f"measured has {k} frequencies but the model has only "
+                         f"{structure.n_dof - nr} elastic modes")
+    w = np.ones(k) if weights is None else as_vector("weights", weights, size=k)
+    try:
+        lo, hi = (float(b) for b in bounds)
+    except (TypeError, ValueError) as exc:
+        raise BoundsError(f"bounds must be (lower, upper); got {describe(bounds)}") from exc
+    if not (0 < lo <= 1 <= hi < np.inf):
+        raise BoundsError(f"bounds must satisfy 0 < lower <= 1 <= upper; got ({lo}, {hi})")
+    rho = float(regularization)
+    if not (np.isfinite(rho) and rho >= 0):
+        raise InputError(f"regularization must be finite and >= 0; got {regularization!r}")
+
+    groups = _groups(structure, vary)
+    names = list(groups)
+    sizes = [int(groups[nm].max()) + 1 for nm in names]
+    offsets = np.concatenate([[0], np.cumsum(sizes)])
+    nominal = structure.properties
+    stiff_names = set(structure._stiffness_props)
+    sqrt_rho = np.sqrt(rho)
+    cache = {}
+
+    def model(p):
+        key = p.tobytes()
+        if key not in cache:
+            changes = {nm: nominal[nm] * np.exp(p[offsets[i]:offsets[i + 1]])[groups[nm]]
+                       for i, nm in enumerate(names)}
+            s = structure.with_properties(**changes)
+            m = s.modes(nr + k)
+            cache.clear()
+            cache[key] = (s, m)
+        return cache[key]
+
+    def residuals(p):
+        _, m = model(p)
+        om = m.frequencies[nr:]
+        return np.concatenate([w * (om / meas - 1.0), sqrt_rho * p])
+
+    def jacobian(p):
+        s, m = model(p)
+        om = m.frequencies[nr:]
+        strain, kinetic = s.element_energies(m.shapes[:, nr:])        # (ne, k)
+        J = np.zeros((k + p.size, p.size))
+        for i, nm in enumerate(names):
+            lab = groups[nm]
+            if nm in stiff_names:
+                per_elem = strain / (2.0 * om)
+            else:
+                per_elem = -0.5 * om * kinetic
+            G = np.zeros((sizes[i], k))
+            np.add.at(G, lab, per_elem)
+            J[:k, offsets[i]:offsets[i + 1]] = (w / meas)[:, None] * G.T
+        J[k:] = sqrt_rho * np.eye(p.size)
+        return J
+
+    p0 = np.zeros(offsets[-1])
+    sol = least_squares(residuals, p0, jac=jacobian, bounds=(np.log(lo), np.log(hi)),
+                        method="trf", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200)
+    x = sol.x
+    message = str(sol.message)
+    exact_ok = True
+    if polish and x.size >= k:
+        plo, phi = np.log(lo), np.log(hi)
+        for _ in range(30):
+            r = residuals(x)[:k]
+            if np.abs(r).max() < 1e-14:
+                break
+            step = np.linalg.lstsq(jacobian(x)[:k], -r, rcond=None)[0]
+            x = np.clip(x + step, plo, phi)
+        exact_ok = bool(np.abs(residuals(x)[:k]).max() < 1e-10)
+        message += ("; polished to exact frequencies (minimum-norm Gauss-Newton)" if exact_ok
+                    else "; polishing to exact frequencies failed (bounds active?)")
+    s, m = model(x)
+    om = m.frequencies[nr:]
+    multipliers = {nm: np.exp(x[offsets[i]:offsets[i + 1]]) for i, nm in enumerate(names)}
+    values = {nm: s.properties[nm].copy() for nm in names}
+    inside = bool(np.all(x >= np.log(lo) - 1e-12) and np.all(x <= np.log(hi) + 1e-12))
+    return PropertyFit(structure=s, values=values, multipliers=multipliers, groups=groups,
+                       frequencies=om, measured=meas, residuals=om / meas - 1.0,
+                       cost=float(0.5 * np.sum(residuals(x) ** 2)),
+                       success=bool(sol.success) and inside and exact_ok,
+                       message=message, nfev=int(sol.nfev))
