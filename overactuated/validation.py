@@ -84,17 +84,13 @@ def check_spd(name: str, mat, *, rtol: float = 1e-10) -> np.ndarray:
             f"{name} must be symmetric positive definite; it is not symmetric "
             f"(max |{name} - {name}^T| = {asym:.3g}, max |{name}| = {scale:.3g})")
     if sp.issparse(mat):
-        sym = (mat + mat.T) * 0.5
-        from scipy.sparse.linalg import eigsh
-
-        n = sym.shape[0]
-        if n <= 200:
-            lam_min = float(np.linalg.eigvalsh(sym.toarray())[0])
-        else:
-            lam_min = float(eigsh(sym, k=1, which="SA", return_eigenvectors=False)[0])
-        if not lam_min > 0:
+        sym = sp.csc_matrix((mat + mat.T) * 0.5)
+        pivots = _symmetric_pivots(sym)
+        if pivots is None or not np.all(pivots > 0):
+            worst = float("nan") if pivots is None else float(pivots.min())
             raise NotPositiveDefiniteError(
-                f"{name} must be symmetric positive definite; its smallest eigenvalue is {lam_min:.3g}")
+                f"{name} must be symmetric positive definite; a symmetric LDL^T factorisation "
+                f"has a non-positive pivot ({worst:.3g})")
         return sp.csr_matrix(sym)
     sym = 0.5 * (mat + mat.T)
     try:
@@ -105,6 +101,24 @@ def check_spd(name: str, mat, *, rtol: float = 1e-10) -> np.ndarray:
             f"{name} must be symmetric positive definite; its smallest eigenvalue is {lam_min:.3g}"
         ) from None
     return sym
+
+
+def _symmetric_pivots(sym) -> np.ndarray | None:
+    """Pivots of ``P A P^T = L D L^T`` (sparse, symmetric ordering, no pivoting).
+
+    A symmetric matrix is positive definite exactly when all these pivots are
+    positive (Sylvester's criterion on the leading minors of ``P A P^T``).
+    SuperLU in symmetric mode with a zero pivot threshold keeps the diagonal
+    pivots, so ``diag(U) = D``. Returns None when a pivot is exactly zero.
+    """
+    from scipy.sparse.linalg import splu
+
+    try:
+        lu = splu(sym, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                  options={"SymmetricMode": True})
+    except RuntimeError:  # "Factor is exactly singular"
+        return None
+    return lu.U.diagonal()
 
 
 def as_poles(name: str, value, *, count: int, tol: float = 1e-10) -> np.ndarray:

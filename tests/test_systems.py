@@ -48,6 +48,18 @@ def test_mechanical_validation():
         MechanicalSystem(I, None, np.eye(3), I)
     with pytest.raises(NonFiniteError, match="C must be finite"):
         MechanicalSystem(I, np.full((2, 2), np.nan), I, I)
+    with pytest.raises(NotPositiveDefiniteError, match="non-positive pivot"):
+        MechanicalSystem(sp.diags([1.0, -1.0, 2.0]).tocsr(), None, sp.identity(3), np.ones((3, 1)))
+    # Sparse check agrees with dense eigenvalues on random symmetric matrices.
+    rng = np.random.default_rng(0)
+    for i in range(50):
+        X = sp.random(30, 30, density=0.1, random_state=i).toarray()
+        S = X + X.T + rng.uniform(-1, 3) * np.eye(30)
+        if np.linalg.eigvalsh(S)[0] > 0:
+            MechanicalSystem(sp.csr_matrix(S), None, S, np.ones((30, 1)))
+        else:
+            with pytest.raises(NotPositiveDefiniteError):
+                MechanicalSystem(sp.csr_matrix(S), None, S, np.ones((30, 1)))
     s = MechanicalSystem(sp.identity(3, format="csr"), None, sp.identity(3) * 2, np.ones((3, 1)))
     assert s.is_sparse and s.C.shape == (3, 3)
     np.testing.assert_allclose(s.to_linear().A[3:, :3], -2 * np.eye(3))
