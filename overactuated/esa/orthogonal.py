@@ -108,9 +108,11 @@ def minimize_orthogonal(
         ``1e-3 sqrt(rtol) max(1, |f|)`` or a step improves ``f`` by less than
         ``rtol * max(1, |f|)`` with the model predicting no more.
     precond : callable, optional
-        With ``hess``: ``precond(Q) -> D``, an n x n array of positive numbers,
-        an estimate of the diagonal of the Hessian in the skew coordinates at
-        ``Q`` (``X_ij -> D_ij X_ij``); the inner CG is preconditioned with it.
+        With ``hess``: ``precond(Q) -> D``, either an n x n array of positive
+        numbers, an estimate of the diagonal of the Hessian in the skew
+        coordinates at ``Q`` (``X_ij -> D_ij X_ij``), or a callable applying an
+        approximate inverse Hessian (symmetric positive definite) to a skew
+        matrix. The inner CG is preconditioned with it.
 
     Returns
     -------
@@ -118,9 +120,23 @@ def minimize_orthogonal(
         The best point over all starts (never worse than the best start).
     """
     starts = [nearest_orthogonal(np.asarray(Q0, dtype=float)) for Q0 in starts]
+    if starts[0].shape[0] < _SINGLE_THREAD_BELOW:
+        # Tiny LAPACK calls gain nothing from threads, and a threaded OpenBLAS on a
+        # busy machine stalls them by orders of magnitude (measured: 3.7 s with one
+        # thread vs 200 s with two on the n = 12 Procrustes test).
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(1):
+            return _minimize(fun, starts, maxiter, rtol, rounds, hess, precond)
+    return _minimize(fun, starts, maxiter, rtol, rounds, hess, precond)
+
+
+_SINGLE_THREAD_BELOW = 64
+
+
+def _minimize(fun, starts, maxiter, rtol, rounds, hess, precond):
     if hess is not None:
-        return _minimize_trust_region(fun, hess, precond, starts, maxiter=min(maxiter, 500),
-                                      rtol=rtol)
+        return _minimize_trust_region(fun, hess, precond, starts, maxiter=maxiter, rtol=rtol)
     n = starts[0].shape[0]
     eye = np.eye(n)
     iu = np.triu_indices(n, 1)
@@ -145,9 +161,9 @@ def minimize_orthogonal(
                 lu_m = sla.lu_factor(eye - S, check_finite=False)
                 Qs = anchor @ sla.lu_solve(lu_m, eye + S, check_finite=False)
                 f, G = fun(Qs)
-                lu_p = sla.lu_factor(eye + S, check_finite=False)
-                inner = sla.lu_solve(lu_p, anchor.T @ G, check_finite=False)
-                D = 2.0 * sla.lu_solve(lu_p, inner.T, check_finite=False, trans=1).T
+                # I + S = (I - S)^T for skew S: one LU serves both inverses
+                inner = sla.lu_solve(lu_m, anchor.T @ G, check_finite=False, trans=1)
+                D = 2.0 * sla.lu_solve(lu_m, inner.T, check_finite=False).T
                 # D = 2 (I+S)^{-1} anchor^T G (I+S)^{-1}; dS_ij = D_ij - D_ji on the upper part
                 return float(f), (D - D.T)[iu]
 
@@ -233,11 +249,14 @@ def _minimize_trust_region(fun, hess, precond, starts, *, maxiter, rtol):
                 gnorm = np.sqrt(float(np.vdot(grad, grad)))
                 if gnorm <= 1e-3 * np.sqrt(rtol) * max(1.0, abs(f)):
                     break
-                if precond is None:
+                P = None if precond is None else precond(Q)
+                if P is None:
                     def pinv(R):
                         return R
+                elif callable(P):
+                    pinv = P
                 else:
-                    D = np.asarray(precond(Q), dtype=float)
+                    D = np.asarray(P, dtype=float)
                     D = 0.5 * (D + D.T)
                     D = np.maximum(D, 1e-12 * max(D.max(), 1e-300))
 
@@ -260,7 +279,7 @@ def _minimize_trust_region(fun, hess, precond, starts, *, maxiter, rtol):
                 fn = float(fn)
                 rho = (f - fn) / -model if model < 0 else -np.inf
                 if rho < 0.25:
-                    radius *= 0.25
+                    radius *= 0.5
                 elif rho > 0.75 and boundary:
                     radius *= 2.0
                 if rho > 0.1 and fn < f:

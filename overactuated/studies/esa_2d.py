@@ -1,0 +1,123 @@
+"""Study ``esa-2d``: thesis Fig. 1, the 2-state, 3-input example of eq. 2.15.
+
+Target ``Phi(theta) = [[cos, sin], [-sin, cos]]``, poles -10 (column 1) and -15
+(column 2), theta from 0 to 45 degrees: eigenvalue error, ``‖K‖_F`` and kappa
+of the closed-loop modal matrix, with the min-gain target marked. For real
+poles ``Phi`` and ``Phi diag(1, -1)`` give the same closed loop, so O(2) is
+covered by theta in [0, 180) degrees; the global min-gain target can lie
+outside [0, 45], and both optima are reported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..esa.first_order import assign
+from .parallel import map_chunks
+from .registry import StudyContext, StudyResult, study
+
+A = np.array([[10.0, 2.0], [5.0, 20.0]])
+B = np.array([[2.0, -1.0, 1.0], [3.0, 2.0, -1.0]])
+POLES = np.array([-10.0, -15.0])
+
+
+def rotation(theta: float) -> np.ndarray:
+    return np.array([[np.cos(theta), np.sin(theta)], [-np.sin(theta), np.cos(theta)]])
+
+
+def _sweep(thetas: np.ndarray) -> np.ndarray:
+    """Rows (theta, eigenvalue error, ‖K‖_F, kappa) for each theta (radians)."""
+    rows = []
+    for t in thetas:
+        r = assign(A, B, POLES, target=rotation(t))
+        rows.append((t, float(np.max(np.abs(r.poles - POLES))), r.gain_norm, r.kappa))
+    return np.array(rows)
+
+
+def _theta_of(Q: np.ndarray) -> float:
+    """Angle (degrees, in [0, 180)) of the rotation whose first column is +-Q[:, 0]."""
+    return float(np.rad2deg(np.arctan2(-Q[1, 0], Q[0, 0])) % 180.0)
+
+
+@study("esa-2d", "First-order EsA on the 2-D example (thesis Fig. 1, eq. 2.15)", order=10)
+def run(ctx: StudyContext) -> StudyResult:
+    import matplotlib.pyplot as plt
+
+    count = 46 if ctx.quick else 451
+    thetas = np.deg2rad(np.linspace(0.0, 45.0, count))
+    wide = np.deg2rad(np.linspace(0.0, 180.0, 37 if ctx.quick else 1801))
+    chunks = np.array_split(np.concatenate([thetas, wide]), 4)
+    rows = np.vstack(map_chunks(_sweep, chunks))
+    narrow, full = rows[:count], rows[count:]
+    best = assign(A, B, POLES)  # min-gain over all of O(2)
+    theta_star = _theta_of(best.target)
+    i_in = int(np.argmin(narrow[:, 2]))
+    i_full = int(np.argmin(full[:, 2]))
+    heur = {name: assign(A, B, POLES, target=name) for name in ("range-of-b", "nearest-open-loop")}
+
+    fig, ax = plt.subplots(3, 1, figsize=(6.4, 7.2), sharex=True)
+    deg = np.rad2deg(narrow[:, 0])
+    ax[0].semilogy(deg, np.maximum(narrow[:, 1], 1e-17), "k.-", ms=3)
+    ax[0].set_ylabel("max |eigenvalue error|\n(0 drawn at 1e-17)")
+    ax[1].plot(deg, narrow[:, 2], "k-")
+    ax[1].plot(np.rad2deg(narrow[i_in, 0]), narrow[i_in, 2], "bs", label="best in [0, 45] deg")
+    if theta_star <= 45.0:
+        ax[1].plot(theta_star, best.gain_norm, "r*", ms=12, label="min-gain target")
+    else:
+        ax[1].axhline(best.gain_norm, color="r", ls="--",
+                      label=f"min-gain target (theta = {theta_star:.2f} deg)")
+    ax[1].set_ylabel("‖K‖_F")
+    ax[1].legend(fontsize=8)
+    ax[2].plot(deg, narrow[:, 3], "k-")
+    ax[2].set_ylim(0.9, 1.1)
+    ax[2].set_ylabel("kappa(Phi_cl)")
+    ax[2].set_xlabel("theta [deg]")
+    fig.suptitle("EsA, eq. 2.15: poles -10, -15, target Phi(theta)")
+    fig.tight_layout()
+    fig_path = ctx.figure_path("esa_2d")
+    fig.savefig(fig_path, dpi=120)
+    plt.close(fig)
+
+    numbers = {
+        "theta_deg": deg,
+        "eigenvalue_error": narrow[:, 1],
+        "gain_norm": narrow[:, 2],
+        "kappa": narrow[:, 3],
+        "max_eigenvalue_error": float(narrow[:, 1].max()),
+        "max_abs_kappa_minus_1": float(np.abs(narrow[:, 3] - 1).max()),
+        "best_theta_in_range_deg": float(deg[i_in]),
+        "best_gain_in_range": float(narrow[i_in, 2]),
+        "min_gain_theta_deg": theta_star,
+        "min_gain_norm": best.gain_norm,
+        "grid_best_theta_0_180_deg": float(np.rad2deg(full[i_full, 0])),
+        "grid_best_gain_0_180": float(full[i_full, 2]),
+        "range_of_b_gain": heur["range-of-b"].gain_norm,
+        "nearest_open_loop_gain": heur["nearest-open-loop"].gain_norm,
+    }
+    nb = numbers
+    table = [
+        ("max eigenvalue error over theta", f"{nb['max_eigenvalue_error']:.2e}"),
+        ("max abs(kappa - 1) over theta", f"{nb['max_abs_kappa_minus_1']:.2e}"),
+        ("‖K‖_F at theta = 0 / 45 deg", f"{narrow[0, 2]:.4f} / {narrow[-1, 2]:.4f}"),
+        ("best theta in [0, 45] deg (grid)",
+         f"{nb['best_theta_in_range_deg']:.2f} deg, ‖K‖_F = {nb['best_gain_in_range']:.4f}"),
+        ("min-gain target over O(2)", f"theta = {theta_star:.3f} deg, ‖K‖_F = {best.gain_norm:.4f}"),
+        ("grid check over [0, 180) deg",
+         f"theta = {nb['grid_best_theta_0_180_deg']:.2f} deg, ‖K‖_F = {nb['grid_best_gain_0_180']:.4f}"),
+        ("range-of-b / nearest-open-loop targets",
+         f"‖K‖_F = {nb['range_of_b_gain']:.4f} / {nb['nearest_open_loop_gain']:.4f}"),
+    ]
+    rows_md = "\n".join(f"| {k} | {v} |" for k, v in table)
+    md = f"""
+Eq. 2.15 (A = [[10, 2], [5, 20]], B = [[2, -1, 1], [3, 2, -1]], poles -10, -15),
+target Phi(theta) for theta in [0, 45] deg ({count} values).
+
+| quantity | value |
+|---|---|
+{rows_md}
+
+Every target in the sweep is assigned exactly (kappa = 1), as in the thesis' Fig. 1;
+the gain varies with theta, and the min-gain target is the optimum over all
+orthonormal targets (theta in [0, 180) covers O(2) for real poles).
+"""
+    return StudyResult("EsA 2-D example (Fig. 1)", md, numbers, [fig_path])
