@@ -88,9 +88,7 @@ def run(ctx: StudyContext) -> StudyResult:
     axes[0].set_ylabel("insertion")
     fig.suptitle("Aggregation history (thesis Fig. 10 style)")
     fig.tight_layout()
-    fig10 = ctx.figure_path("aggregation_history")
-    fig.savefig(fig10, dpi=110)
-    plt.close(fig)
+    fig10 = ctx.save_figure(fig, "aggregation_history", dpi=110)
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, rr in res.items():
@@ -104,9 +102,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax.set_title("Conditioning per insertion (thesis Fig. 11 style)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig11 = ctx.figure_path("condition_per_insertion")
-    fig.savefig(fig11, dpi=110)
-    plt.close(fig)
+    fig11 = ctx.save_figure(fig, "condition_per_insertion", dpi=110)
 
     md = f"""Uniform cantilever aluminium strip 1 m x 25 mm x 2 mm, {n_el} Hermite elements,
 {r} modes ({', '.join(f'{w:.1f}' for w in res['relax'].frequencies)} rad/s), {k} point forces on

@@ -112,9 +112,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax.set_title("Closed-loop spectrum on the full-order FE model")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig_path = ctx.figure_path("spectra")
-    fig.savefig(fig_path, dpi=110)
-    plt.close(fig)
+    fig_path = ctx.save_figure(fig, "spectra", dpi=110)
 
     md = f"""Cantilever strip ({n_el} elements, {beam.n_dof} DOF), {k} point forces aggregated by
 the spread QP (min spacing {spacing} m, gap to the certified bound {agg.gap:.3f} nats) at

@@ -113,9 +113,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax.legend(fontsize=7, ncol=2)
     ax.set_title("ADMIRE: moment error per allocator (rate and position limits)")
     fig.tight_layout()
-    f1 = ctx.figure_path("moment_error")
-    fig.savefig(f1, dpi=120)
-    plt.close(fig)
+    f1 = ctx.save_figure(fig, "moment_error", dpi=120)
 
     fig = plt.figure(figsize=(11, 5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
@@ -150,9 +148,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax2.legend(fontsize=7, markerscale=5)
     ax2.set_title("Cl-Cn projection")
     fig.tight_layout()
-    f2 = ctx.figure_path("attainable_set")
-    fig.savefig(f2, dpi=120)
-    plt.close(fig)
+    f2 = ctx.save_figure(fig, "attainable_set", dpi=120)
 
     lines = [
         f"ADMIRE at 50 Hz, {t.size} samples; the demand is outside the attainable set in "

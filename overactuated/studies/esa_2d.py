@@ -74,9 +74,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax[2].set_xlabel("theta [deg]")
     fig.suptitle("EsA, eq. 2.15: poles -10, -15, target Phi(theta)")
     fig.tight_layout()
-    fig_path = ctx.figure_path("esa_2d")
-    fig.savefig(fig_path, dpi=120)
-    plt.close(fig)
+    fig_path = ctx.save_figure(fig, "esa_2d", dpi=120)
 
     numbers = {
         "theta_deg": deg,

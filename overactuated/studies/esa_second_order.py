@@ -177,9 +177,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax2.set_title("Gain norms, printed frequencies")
     ax2.legend(fontsize=8)
     fig.tight_layout()
-    fig_path = ctx.figure_path("esa_second_order")
-    fig.savefig(fig_path, dpi=120)
-    plt.close(fig)
+    fig_path = ctx.save_figure(fig, "esa_second_order", dpi=120)
 
     # -- markdown
     lines = [

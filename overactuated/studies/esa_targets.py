@@ -77,9 +77,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax[1].set_yscale("log")
     fig.suptitle(f"{count} random redundant systems, n = 3..10, m = n+1..2n, poles -1..-n")
     fig.tight_layout()
-    fig_path = ctx.figure_path("esa_targets")
-    fig.savefig(fig_path, dpi=120)
-    plt.close(fig)
+    fig_path = ctx.save_figure(fig, "esa_targets", dpi=120)
 
     def q(x, p):
         return float(np.percentile(x, p))

@@ -202,9 +202,7 @@ def run(ctx: StudyContext) -> StudyResult:
     ax[1].legend()
     ax[1].set_title(f"{mc['samples']} random stiffness/mass errors")
     fig.tight_layout()
-    fig_path = ctx.figure_path("morphing_wing")
-    fig.savefig(fig_path, dpi=120)
-    plt.close(fig)
+    fig_path = ctx.save_figure(fig, "morphing_wing", dpi=120)
 
     # ---- markdown ---------------------------------------------------------
     P = wing.structure.properties

@@ -10,7 +10,7 @@ Vectorise inside a chunk; use chunks, not single samples, as Dask tasks.
 from __future__ import annotations
 
 import os
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 
 def map_chunks(func: Callable, chunks: Iterable, *, address: str | None = None,

@@ -6,9 +6,9 @@ import importlib
 import json
 import pkgutil
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -30,6 +30,15 @@ class StudyContext:
     def figure_path(self, stem: str) -> Path:
         """Path of a PNG figure of this study (inside its folder)."""
         return self.out_dir / f"{stem}.png"
+
+    def save_figure(self, fig, stem: str, *, dpi: int = 120) -> Path:
+        """Save a matplotlib figure as ``STEM.png`` in this study's folder, close it, return the path."""
+        import matplotlib.pyplot as plt
+
+        path = self.figure_path(stem)
+        fig.savefig(path, dpi=dpi)
+        plt.close(fig)
+        return path
 
 
 @dataclass
