@@ -49,7 +49,7 @@ class LinearSystem:
         return self.B.shape[1]
 
     @classmethod
-    def from_statespace(cls, ss) -> "LinearSystem":
+    def from_statespace(cls, ss) -> LinearSystem:
         """Build from a ``control.StateSpace`` (its A and B; C and D are ignored)."""
         return cls(np.asarray(ss.A, dtype=float), np.asarray(ss.B, dtype=float))
 
@@ -105,7 +105,7 @@ class MechanicalSystem:
     def is_sparse(self) -> bool:
         return sp.issparse(self.M)
 
-    def dense(self) -> "MechanicalSystem":
+    def dense(self) -> MechanicalSystem:
         """The same system with dense matrices."""
         def d(x):
             return x.toarray() if sp.issparse(x) else x
