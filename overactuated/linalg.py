@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import RankError
+from .errors import RankError, ShapeError, describe
 from .validation import as_matrix, check_spd
 
 
@@ -27,7 +27,37 @@ def check_weight(weight, m: int, name: str = "weight") -> np.ndarray | None:
     return check_spd(name, w)
 
 
-def weighted_pinv(B, weight=None, *, rcond: float = 1e-12) -> np.ndarray:
+#: Relative singular-value tolerance below which a direction of ``B W^{1/2}`` counts as
+#: missing: ``rank(B)`` everywhere in the library (EsA dispatch, the under-actuated
+#: compression, the exactness checks of the minimum-norm solve, allocation) uses it.
+RANK_RTOL = 1e-6
+
+
+def _scaled_factor(B: np.ndarray, W):
+    """``(L, Q, R)`` with ``W = L L^T`` (L None for identity) and ``(B L)^T = Q R``."""
+    L = None if W is None else np.linalg.cholesky(W)
+    C = B if L is None else B @ L
+    Q, R = sla.qr(C.T, mode="economic", check_finite=False)
+    return L, Q, R
+
+
+def row_rank(B, weight=None, *, rtol: float = RANK_RTOL) -> int:
+    """Numerical row rank of ``B W^{1/2}``: singular values above ``rtol * sigma_max``.
+
+    The single rank decision of the library (see :data:`RANK_RTOL`); the weight
+    does not change the exact rank but changes which directions are nearly lost.
+    """
+    B = as_matrix("B", B)
+    n, m = B.shape
+    if n == 0 or m == 0:
+        return 0
+    W = check_weight(weight, m)
+    C = B if W is None else B @ np.linalg.cholesky(W)
+    s = np.linalg.svd(C, compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s[0] > 0 else 0
+
+
+def weighted_pinv(B, weight=None, *, rtol: float = RANK_RTOL) -> np.ndarray:
     """Weighted minimum-norm right inverse ``B_W^+ = W B^T (B W B^T)^{-1}`` (eq. 2.12).
 
     Parameters
@@ -36,9 +66,9 @@ def weighted_pinv(B, weight=None, *, rcond: float = 1e-12) -> np.ndarray:
         Control influence matrix of full row rank ``n``.
     weight : (m, m) array_like, optional
         Symmetric positive definite ``W``; identity if omitted.
-    rcond : float
-        ``B W B^T`` with a reciprocal condition number below ``rcond`` is
-        rejected as rank deficient.
+    rtol : float
+        ``B W^{1/2}`` with ``sigma_min < rtol * sigma_max`` is rejected as rank
+        deficient (:data:`RANK_RTOL`, the same rule as :func:`row_rank`).
 
     Returns
     -------
@@ -50,10 +80,10 @@ def weighted_pinv(B, weight=None, *, rcond: float = 1e-12) -> np.ndarray:
         If ``B`` does not have full row rank (numerically).
     """
     B = as_matrix("B", B)
-    return weighted_solve(B, np.eye(B.shape[0]), weight, rcond=rcond)
+    return weighted_solve(B, np.eye(B.shape[0]), weight, rtol=rtol)
 
 
-def weighted_solve(B, Y, weight=None, *, rcond: float = 1e-12) -> np.ndarray:
+def weighted_solve(B, Y, weight=None, *, rtol: float = RANK_RTOL) -> np.ndarray:
     """Return ``B_W^+ Y = W B^T (B W B^T)^{-1} Y`` without forming an inverse.
 
     ``Y`` is (n,) or (n, k). See :func:`weighted_pinv`.
@@ -61,22 +91,35 @@ def weighted_solve(B, Y, weight=None, *, rcond: float = 1e-12) -> np.ndarray:
     With ``W = L L^T`` (Cholesky) and ``C = B L``, ``B_W^+ = L C^T (C C^T)^{-1}
     = L Q R^{-T}`` where ``C^T = Q R`` is a thin QR factorisation. Working with
     ``C`` rather than ``B W B^T`` keeps the condition number of ``B`` instead of
-    squaring it (one triangular solve, no normal equations).
+    squaring it (one triangular solve, no normal equations). The rank test uses
+    the singular values of ``R`` (those of ``C``), as :func:`row_rank` does.
     """
-    B = np.asarray(B, dtype=float)
+    B = as_matrix("B", B)
     n, m = B.shape
+    Y = np.asarray(Y, dtype=float)
+    if Y.shape[:1] != (n,) or not np.all(np.isfinite(Y)):
+        raise ShapeError(f"Y must be finite with {n} rows (one per row of B); got {describe(Y)}")
+    if m < n:
+        raise RankError(f"B must have full row rank {n}; it has only {m} columns")
     W = check_weight(weight, m)
-    L = None if W is None else np.linalg.cholesky(W)
-    C = B if L is None else B @ L
-    Q, R = sla.qr(C.T, mode="economic", check_finite=False)
-    d = np.abs(np.diag(R))
-    if n and (d.max() == 0 or (d.min() / d.max()) ** 2 < rcond):
-        ratio = 0.0 if d.max() == 0 else (d.min() / d.max()) ** 2
+    L, Q, R = _scaled_factor(B, W)
+    s = np.linalg.svd(R, compute_uv=False) if n else np.ones(1)
+    if n and not (s[0] > 0 and s[-1] > rtol * s[0]):
+        ratio = 0.0 if s[0] == 0 else s[-1] / s[0]
         raise RankError(
-            f"B must have full row rank {n}; B W B^T has reciprocal condition "
-            f"number about {ratio:.2e} < {rcond:g}")
+            f"B must have full row rank {n}; sigma_min / sigma_max of B W^(1/2) is "
+            f"{ratio:.2e} < {rtol:g}")
     X = Q @ sla.solve_triangular(R, Y, trans="T", check_finite=False)
     return X if L is None else L @ X
+
+
+def weighted_norm(G, weight=None) -> float:
+    """``||W^{-1/2} G||_F = sqrt(tr(G^T W^{-1} G))``: the gain norm that ``B_W^+`` minimises."""
+    G = np.asarray(G, dtype=float)
+    if weight is None:
+        return float(np.linalg.norm(G))
+    val = np.sum(G * sla.cho_solve(sla.cho_factor(weight), G))
+    return float(np.sqrt(max(val, 0.0)))
 
 
 def orthonormal_columns(X: np.ndarray) -> np.ndarray:

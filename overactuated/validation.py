@@ -11,6 +11,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import (
+    InputError,
     NonFiniteError,
     NotPositiveDefiniteError,
     ShapeError,
@@ -34,6 +35,7 @@ def as_matrix(name: str, value, *, rows: int | None = None, cols: int | None = N
         mat = sp.csr_matrix(value, dtype=dtype)
         data = mat.data
     else:
+        value = _reject_complex(name, value, dtype)
         try:
             mat = np.asarray(value, dtype=dtype)
         except (TypeError, ValueError) as exc:
@@ -53,8 +55,21 @@ def as_matrix(name: str, value, *, rows: int | None = None, cols: int | None = N
     return mat
 
 
+def _reject_complex(name: str, value, dtype):
+    """``value``, or its real part if complex with zero imaginary part (for a real dtype).
+
+    ``np.asarray(complex, float)`` would silently drop a nonzero imaginary part.
+    """
+    if np.dtype(dtype).kind != "c" and np.iscomplexobj(value):
+        if np.any(np.imag(value)):
+            raise InputError(f"{name} must be real; got a complex array with nonzero imaginary part")
+        return np.real(value)
+    return value
+
+
 def as_vector(name: str, value, *, size: int | None = None, dtype=float) -> np.ndarray:
     """Return ``value`` as a finite 1-D array of the given size."""
+    value = _reject_complex(name, value, dtype)
     try:
         vec = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as exc:

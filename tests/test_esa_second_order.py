@@ -19,6 +19,7 @@ from overactuated.errors import (
 )
 from overactuated.esa import assign_second_order, poles_from
 from overactuated.esa import second_order as so
+from overactuated.esa.targets import gain_metric
 from overactuated.systems import MechanicalSystem
 
 K_THESIS = np.array([[20.0, -10.0, 0.0], [-10.0, 30.0, -20.0], [0.0, -20.0, 20.0]])
@@ -382,8 +383,7 @@ def test_gain_gradient_matches_finite_differences(weighted):
     if weighted:
         X = rng.standard_normal((m, m))
         W = X @ X.T + np.eye(m)
-    P = so.weighted_pinv(B, W)
-    N = so._gain_metric(P, W)
+    N = gain_metric(B, W)
     s, p = rng.uniform(-5, -1, n), rng.uniform(1, 10, n)
     fun = so._gain_objective(M, C, K, N, s, p)
     Q = rng.standard_normal((n, n))  # the gradient holds for any Q, not only orthogonal
@@ -410,7 +410,7 @@ def test_gain_hessian_matches_finite_differences_of_gradient(weighted):
     if weighted:
         X = rng.standard_normal((m, m))
         W = X @ X.T + np.eye(m)
-    N = so._gain_metric(so.weighted_pinv(B, W), W)
+    N = gain_metric(B, W)
     s, p = rng.uniform(-5, -1, n), rng.uniform(1, 10, n)
     fun = so._gain_objective(M, C, K, N, s, p)
     hess = so._gain_hessian(M, C, K, N, s, p)

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..linalg import RANK_RTOL
+
 
 @dataclass(frozen=True)
 class InputCompression:
@@ -52,12 +54,14 @@ def compress_input(B: np.ndarray, *, rtol: float | None = None) -> InputCompress
     """Split ``B = U S V^T`` into its numerically nonzero part ``U0 (S_r V_r^T)``.
 
     The rank is the number of singular values above ``rtol * s_max`` (default
-    ``max(n, m) * eps``, the LAPACK/``numpy.linalg.matrix_rank`` convention).
+    :data:`overactuated.linalg.RANK_RTOL`, the library's one rank rule, so that
+    :func:`overactuated.esa.assign` dispatches here exactly when the exact path
+    would reject ``B``).
     """
     n, m = B.shape
     U, s, Vt = np.linalg.svd(B, full_matrices=True)
     if rtol is None:
-        rtol = max(n, m) * np.finfo(float).eps
+        rtol = RANK_RTOL
     r = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
     Z = s[:r, None] * Vt[:r]
     return InputCompression(U[:, :r], U[:, r:], Z, r)

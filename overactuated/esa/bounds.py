@@ -35,12 +35,12 @@ from functools import lru_cache
 
 import cvxpy as cp
 import numpy as np
-import scipy.linalg as sla
 
-from ..errors import RankError, SolverError
+from ..errors import SolverError
 from ..linalg import check_weight
 from ..systems import as_linear_pair
 from ..validation import as_poles, conjugate_pairs
+from .targets import gain_metric
 
 
 @dataclass(frozen=True)
@@ -162,12 +162,9 @@ def gain_lower_bound(A, B=None, poles=None, weight=None, *, mixing=(1.0,),
     n, m = B.shape
     W = check_weight(weight, m)
     poles = as_poles("poles", poles, count=n)
-    G = B @ B.T if W is None else B @ W @ B.T
-    try:
-        L = np.linalg.cholesky(0.5 * (G + G.T))
-    except np.linalg.LinAlgError:
-        raise RankError(f"B must have full row rank {n} for the exact minimum-norm gain") from None
-    Linv = sla.solve_triangular(L, np.eye(n), lower=True)
+    # ||W^{-1/2} B_W^+ R||_F = ||Linv R||_F with Linv^T Linv = (B W B^T)^{-1}; gain_metric
+    # raises RankError (the library's one rank rule) when B lacks full row rank.
+    Linv = np.linalg.cholesky(gain_metric(B, W)).T
     real_idx, pairs = conjugate_pairs(poles)
     if not pairs:
         prob, params, S, N, lock = _real_problem(n)

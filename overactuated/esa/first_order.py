@@ -22,13 +22,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
-from scipy.optimize import linear_sum_assignment
 
 from ..errors import InputError, SingularTargetError, SpectrumError, describe
-from ..linalg import check_weight, condition_number, orthonormal_columns, weighted_solve
+from ..linalg import (
+    check_weight,
+    condition_number,
+    orthonormal_columns,
+    row_rank,
+    weighted_norm,
+    weighted_solve,
+)
 from ..systems import LinearSystem, _is_statespace, as_linear_pair
 from ..validation import as_matrix, as_poles, conjugate_pairs
+from .robustness import margin, match_poles
 from .targets import min_gain_target, nearest_open_loop, range_of_b, real_block_form
 
 TARGETS = ("min-gain", "range-of-b", "nearest-open-loop")
@@ -158,7 +164,7 @@ def assign(A, B=None, poles=None, *, target="min-gain", weight=None) -> Assignme
     poles = as_poles("poles", poles, count=n)
     T, V = real_block_form(poles)
     user = _user_target(target, n, poles)
-    rank = int(np.linalg.matrix_rank(B))
+    rank = row_rank(B, W)
     if rank == n:
         return _assign_exact(A, B, poles, T, V, target, user, W)
     return _assign_underactuated(A, B, poles, T, V, target, user, W, rank)
@@ -206,31 +212,16 @@ def _heuristic(target: str, A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return range_of_b(B) if target in ("range-of-b", "min-gain") else nearest_open_loop(A)
 
 
-def _match(requested: np.ndarray, achieved: np.ndarray) -> np.ndarray:
-    """Achieved poles reordered to pair one to one with the requested ones."""
-    cost = np.abs(requested[:, None] - achieved[None, :])
-    rows, cols = linear_sum_assignment(cost)
-    out = np.empty_like(achieved)
-    out[rows] = achieved[cols]
-    return out
-
-
 def _finish(A, B, K, poles, modes, W, target_X, name, exact, method, iterations, start_gains,
             target_gradient=float("nan")):
     closed = A - B @ K
-    achieved = _match(poles, np.linalg.eigvals(closed))
+    achieved = match_poles(poles, np.linalg.eigvals(closed))
     modes = orthonormal_columns(modes)
     kappa = condition_number(modes)
-    margin = float(np.min(-achieved.real)) / kappa if np.isfinite(kappa) else min(
-        float(np.min(-achieved.real)), 0.0)
-    if W is None:
-        wnorm = float(np.linalg.norm(K))
-    else:
-        c = sla.cho_factor(W, lower=True, check_finite=False)
-        wnorm = float(np.sqrt(max(np.vdot(K, sla.cho_solve(c, K, check_finite=False)).real, 0.0)))
+    wnorm = weighted_norm(K, W)
     return AssignmentResult(
         gain=K, closed_loop=closed, poles=achieved, modes=modes, kappa=kappa,
-        stability_margin=margin, exact=exact, target=target_X, target_name=name,
+        stability_margin=margin(achieved, kappa), exact=exact, target=target_X, target_name=name,
         gain_norm=float(np.linalg.norm(K)), weighted_gain_norm=wnorm, method=method,
         iterations=int(iterations), start_gains=dict(start_gains),
         target_gradient=float(target_gradient))

@@ -3,9 +3,35 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from ..linalg import condition_number, orthonormal_columns
 from ..validation import as_matrix
+
+
+def match_poles(requested: np.ndarray, achieved: np.ndarray) -> np.ndarray:
+    """``achieved`` reordered so that entry k is the one paired with ``requested[k]``.
+
+    A minimum-cost one-to-one matching (Hungarian algorithm) on ``|requested_i -
+    achieved_j|``, so repeated and clustered poles are paired without reuse.
+    """
+    cost = np.abs(requested[:, None] - achieved[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    out = np.empty(requested.shape, dtype=complex)
+    out[rows] = achieved[cols]
+    return out
+
+
+def margin(poles: np.ndarray, kappa: float) -> float:
+    """Patel-Toda bound ``min(-Re lambda) / kappa`` (Theorem II.1) from poles and kappa.
+
+    For an infinite kappa (defective closed loop) nothing is guaranteed: the
+    result is 0 for a stable spectrum and ``min(-Re lambda) <= 0`` otherwise.
+    """
+    decay = float(np.min(-np.real(poles))) if np.size(poles) else np.inf
+    if not np.isfinite(kappa):
+        return min(decay, 0.0)
+    return decay / kappa
 
 
 def patel_toda_bound(A_cl, modes=None) -> float:
@@ -40,8 +66,4 @@ def patel_toda_bound(A_cl, modes=None) -> float:
     else:
         modes = np.asarray(modes, dtype=complex)
         lam = np.linalg.eigvals(A_cl)
-    margin = float(np.min(-lam.real)) if lam.size else np.inf
-    kappa = condition_number(orthonormal_columns(modes))
-    if not np.isfinite(kappa):
-        return min(margin, 0.0)
-    return margin / kappa
+    return margin(lam, condition_number(orthonormal_columns(modes)))

@@ -90,10 +90,12 @@ from ..errors import (
     SpectrumError,
     describe,
 )
-from ..linalg import check_weight, condition_number, weighted_pinv, weighted_solve
+from ..linalg import check_weight, condition_number, weighted_norm, weighted_pinv, weighted_solve
 from ..systems import MechanicalSystem
 from ..validation import as_matrix, as_poles, as_vector, conjugate_pairs
 from .orthogonal import minimize_orthogonal, nearest_orthogonal
+from .robustness import margin, match_poles
+from .targets import gain_metric
 
 __all__ = [
     "SecondOrderAssignment",
@@ -435,27 +437,9 @@ def _gain_preconditioner(M, N, s, p):
     return precond
 
 
-def _gain_metric(P, weight):
-    """``N = P^T W^-1 P`` (= (B W B^T)^-1) so that ``||W^{-1/2} P E||_F^2 = tr(E^T N E)``."""
-    if weight is None:
-        N = P.T @ P
-    else:
-        N = P.T @ sla.cho_solve(sla.cho_factor(weight), P)
-    return 0.5 * (N + N.T)
-
-
-def _match(achieved: np.ndarray, requested: np.ndarray) -> np.ndarray:
-    """Reorder ``achieved`` so that entry k is the one assigned to ``requested[k]``."""
-    cost = np.abs(requested[:, None] - achieved[None, :])
-    rows, cols = linear_sum_assignment(cost)
-    out = np.empty_like(requested)
-    out[rows] = achieved[cols]
-    return out
-
-
 def _closed_loop_poles(sys: MechanicalSystem, requested: np.ndarray) -> np.ndarray:
     A = sys.to_linear().A
-    return _match(np.linalg.eigvals(A), requested)
+    return match_poles(requested, np.linalg.eigvals(A))
 
 
 def _full_modal_matrix(Phi, poles, pairing) -> np.ndarray:
@@ -614,7 +598,7 @@ def _min_gain(sys, poles, real_idx, cpairs, P, W):
 
 def _min_gain_search(sys, poles, real_idx, cpairs, P, W):
     n = sys.n_dof
-    N = _gain_metric(P, W)
+    N = gain_metric(sys.B, W)
     V_ol = open_loop_target(sys.M, sys.K)
     screened = []
     cands = _real_pairings(poles, real_idx, True)
@@ -654,25 +638,9 @@ def _result(sys, poles, Kp, Kv, Phi, pairing, name, W):
     return SecondOrderAssignment(
         position_gain=Kp, velocity_gain=Kv, gain=gain, poles=achieved, modes=modes,
         kappa=condition_number(modes), kappa_full=kappa_full,
-        stability_margin=_margin(achieved, kappa_full), exact=True, target_name=name,
-        gain_norm=float(np.linalg.norm(gain)), objective=_weighted_norm(gain, W),
+        stability_margin=margin(achieved, kappa_full), exact=True, target_name=name,
+        gain_norm=float(np.linalg.norm(gain)), objective=weighted_norm(gain, W),
         pairing=pairing, closed_loop=closed)
-
-
-def _margin(poles, kappa_full) -> float:
-    """Patel-Toda bound ``min(-Re lambda) / kappa`` (Thm II.1); 0 for an infinite kappa."""
-    decay = float(np.min(-poles.real))
-    if not np.isfinite(kappa_full):
-        return 0.0 if decay > 0 else decay
-    return decay / kappa_full
-
-
-def _weighted_norm(gain, W) -> float:
-    """``||W^{-1/2} G||_F = sqrt(tr(G^T W^-1 G))``."""
-    if W is None:
-        return float(np.linalg.norm(gain))
-    val = np.sum(gain * sla.cho_solve(sla.cho_factor(W), gain))
-    return float(np.sqrt(max(val, 0.0)))
 
 
 def _first_order_target(tgt, sys, poles, real_idx, cpairs):
@@ -732,6 +700,6 @@ def _first_order_fallback(sys, poles, tgt, W, real_idx, cpairs):
     gain = np.hstack([Kp, Kv])
     return SecondOrderAssignment(
         position_gain=Kp, velocity_gain=Kv, gain=gain, poles=achieved, modes=principal,
-        kappa=kappa, kappa_full=kappa_full, stability_margin=_margin(achieved, kappa_full),
+        kappa=kappa, kappa_full=kappa_full, stability_margin=margin(achieved, kappa_full),
         exact=False, target_name="first-order", gain_norm=float(np.linalg.norm(gain)),
-        objective=_weighted_norm(gain, W), pairing=None, closed_loop=closed)
+        objective=weighted_norm(gain, W), pairing=None, closed_loop=closed)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from ..linalg import weighted_pinv
 from ..validation import conjugate_pairs
 from .orthogonal import minimize_orthogonal, nearest_orthogonal
 
@@ -103,12 +104,15 @@ def nearest_open_loop(A: np.ndarray) -> np.ndarray:
 
 
 def gain_metric(B: np.ndarray, weight: np.ndarray | None) -> np.ndarray:
-    """``M = (B W B^T)^{-1}``: ``||W^{-1/2} B_W^+ R||_F^2 = tr(R^T M R)`` (module docstring)."""
-    G = B @ B.T if weight is None else B @ weight @ B.T
-    G = 0.5 * (G + G.T)
-    c = sla.cho_factor(G, lower=True, check_finite=False)
-    Mmat = sla.cho_solve(c, np.eye(B.shape[0]), check_finite=False)
-    return 0.5 * (Mmat + Mmat.T)
+    """``M = (B W B^T)^{-1} = P^T W^{-1} P`` with ``P = B_W^+``.
+
+    Then ``||W^{-1/2} B_W^+ R||_F^2 = tr(R^T M R)`` (module docstring). Built from
+    :func:`~overactuated.linalg.weighted_pinv` (QR, no normal equations), which also
+    raises :class:`~overactuated.errors.RankError` when ``B`` lacks full row rank.
+    """
+    P = weighted_pinv(B, weight)
+    N = P.T @ P if weight is None else P.T @ sla.cho_solve(sla.cho_factor(weight), P)
+    return 0.5 * (N + N.T)
 
 
 class _BlockT:
