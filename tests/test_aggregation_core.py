@@ -29,7 +29,7 @@ from overactuated.aggregation import (
     swap_refine,
 )
 from overactuated.aggregation.candidates import min_pairwise_spacing, window_ends
-from overactuated.aggregation.swaps import swap_deltas
+from overactuated.aggregation.swaps import best_transfer, swap_deltas
 
 
 def grid(n):
@@ -259,3 +259,19 @@ def test_greedy_clusters_and_spread_qp_does_not():
     g_sp = greedy_hamdan_nayfeh(S, x, k, 0.05)[0]
     assert static_authority(S[:, chosen]).condition_number < static_authority(S[:, g_sp]).condition_number
     assert best_addition(atoms, chosen[:-1], x, k, 0.05) >= 0
+
+
+def test_group_transfer_moves_are_spaced_and_the_polish_is_transfer_optimal():
+    x, S, atoms = beam_atoms(300, 6)
+    k, d = 12, 0.05
+    start = np.arange(10, 300, 24)[:k]          # evenly spread, 0.08 apart
+    val, sub = best_transfer(atoms, start, x, d, -np.inf)
+    assert sub is not None and sub.size == k and np.unique(sub).size == k
+    assert min_pairwise_spacing(x[sub]) >= d * (1 - 1e-9)
+    assert val == pytest.approx(atoms.log_det(sub), abs=1e-9)
+    polished, moves = swap_refine(atoms, start, x, d)
+    cur = atoms.log_det(polished)
+    assert moves > 0 and cur > atoms.log_det(start)
+    assert min_pairwise_spacing(x[polished]) >= d * (1 - 1e-9)
+    # a local optimum of every move, the transfers included
+    assert best_transfer(atoms, polished, x, d, cur + 1e-9)[1] is None

@@ -108,3 +108,23 @@ def test_default_candidates_skip_the_clamped_end_and_history_is_fig11():
         if t >= 3:
             assert h.condition_number == pytest.approx(sv[0] / sv[-1], rel=1e-10)
             assert h.log_det == pytest.approx(2 * np.log(sv).sum(), rel=1e-10)
+
+
+def test_spread_qp_does_not_cluster_without_a_hard_spacing():
+    # The claim with the spread penalty alone (no min_spacing): default
+    # candidates, 10 forces, 5 modes. Greedy pairs up on neighbouring grid points,
+    # and so does the unconstrained log det optimum (relax); spread-qp keeps the
+    # actuators at least 0.6 length / k apart and is better conditioned than greedy.
+    beam = strip(30)
+    k, r = 10, 5
+    out = {s: aggregate(beam, k, modes=r, strategy=s) for s in ("greedy", "spread-qp", "relax")}
+    step = out["greedy"].candidates[1] - out["greedy"].candidates[0]
+    assert min_pairwise_spacing(out["greedy"].positions) <= 1.01 * step
+    assert min_pairwise_spacing(out["relax"].positions) <= 1.01 * step
+    qp = out["spread-qp"]
+    assert min_pairwise_spacing(qp.positions) >= 0.6 * beam.length / k
+    assert qp.history[-1].min_spacing == pytest.approx(min_pairwise_spacing(qp.positions))
+    assert qp.history[-1].condition_number < out["greedy"].history[-1].condition_number
+    # the spread is paid for in log det, and the gap says how much (same bound for all)
+    assert qp.bound == pytest.approx(out["relax"].bound, abs=1e-9)
+    assert 0 < qp.gap < 1.5 and out["relax"].gap < 1e-3

@@ -36,8 +36,19 @@ NOMINAL_DAMPING = 0.01
 #: Default candidate grid: this many candidates per element, and at least MIN_CANDIDATES.
 CANDIDATES_PER_ELEMENT = 8
 MIN_CANDIDATES = 400
-#: Default penalty of the spread QP (relative to the spread of the gains).
+#: Default penalty of the spread QP (relative to the spread of the gains) when a hard
+#: ``min_spacing`` is given: the spacing keeps the actuators apart, so the penalty only
+#: breaks ties and the QP follows the marginal gain (0.02-0.06 nats from the bound).
 DEFAULT_PENALTY = 0.01
+#: Default penalty without a hard spacing. The gains are scaled to [0, 1] per insertion,
+#: so a penalty comparable to the whole range of the gains is needed to outweigh the
+#: gain of a second actuator next to the best spot: the unconstrained log det optimum
+#: duplicates its support points (D-optimal designs have at most r(r+1)/2 of them), and
+#: 0.01 reproduces those pairs. 1.0 with the kernel width ``length / (2 k)`` keeps the
+#: actuators 0.65-1.0 ``length / k`` apart on cantilevers with 3-8 modes, 6-20 actuators,
+#: 200-10000 candidates (the kernel and the gains do not depend on the
+#: candidate density or the scale of the measure).
+SOFT_PENALTY = 1.0
 
 STRATEGIES = ("greedy", "spread-qp", "relax")
 MEASURES = ("static", "gramian")
@@ -208,12 +219,17 @@ def aggregate(structure, n_actuators, *, modes, strategy="spread-qp", measure="s
         ``length / (2 k)``).
     penalty : float, optional
         Spread penalty ``lambda`` relative to the spread of the gains (default
-        :data:`DEFAULT_PENALTY`).
+        :data:`DEFAULT_PENALTY` with a ``min_spacing``, :data:`SOFT_PENALTY` without:
+        then the penalty alone has to spread the actuators, and the unconstrained
+        log det optimum would pair them up).
     actuator : {"force", "moment"}
         Point forces (beams) or point moments (beam bending moments, shaft torques).
     polish : bool, optional
         Swap refinement at the end (default: True for spread-qp and relax, False
-        for greedy).
+        for greedy). For spread-qp without ``min_spacing`` the swaps keep the
+        smallest spacing the QP insertions reached (pure log det swaps would undo the
+        spread and pair the actuators again); the bound stays the unconstrained one,
+        so ``gap`` shows what the spread costs.
     batch : int
         Actuators per QP for spread-qp.
 
@@ -296,7 +312,9 @@ def aggregate(structure, n_actuators, *, modes, strategy="spread-qp", measure="s
             record(j, cos[m, j], dt)
     elif strategy == "spread-qp":
         width = spread if spread is not None else (min_spacing or length / (2 * k))
-        qp = SpreadQP(x, width, DEFAULT_PENALTY if penalty is None else penalty, batch=batch)
+        if penalty is None:
+            penalty = DEFAULT_PENALTY if min_spacing else SOFT_PENALTY
+        qp = SpreadQP(x, width, penalty, batch=batch)
         while len(chosen) < k:
             step = qp.step(atoms, chosen, k, min_spacing)
             for j in step.chosen:
@@ -312,7 +330,11 @@ def aggregate(structure, n_actuators, *, modes, strategy="spread-qp", measure="s
     n_swaps = 0
     if polish:
         t0 = time.perf_counter()
-        idx, n_swaps = swap_refine(atoms, idx, x, min_spacing)
+        keep = min_spacing
+        if strategy == "spread-qp" and not min_spacing and idx.size > 1:
+            # The spread came from the penalty: the polish must not undo it.
+            keep = min_pairwise_spacing(x[idx])
+        idx, n_swaps = swap_refine(atoms, idx, x, keep)
         history.append(_history_entry(len(idx), np.nan, S_cand[:, idx], freqs, atoms.log_det(idx),
                                       time.perf_counter() - t0, stage="swaps"))
     # Minimum spacing of each recorded set.

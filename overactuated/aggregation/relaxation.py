@@ -85,7 +85,19 @@ def certified_bound(atoms: Atoms, Y: np.ndarray, x: np.ndarray, k: int,
 
 def _solve_restricted(atoms: Atoms, idx: np.ndarray, x: np.ndarray, k: int,
                       spacing: float | None) -> np.ndarray:
-    """Solve the relaxation on the candidates ``idx`` (sorted) and return their z."""
+    """Solve the relaxation on the candidates ``idx`` (sorted) and return their z.
+
+    Built anew per call on purpose (DESIGN prefers build-once Parameters): what
+    changes between column-generation rounds is the structure, not data. The active
+    set has a different size every round, and the window constraints depend on
+    which candidates are active (their number and their index pairs). A cached tier
+    would need a dense ``n x n`` Parameter for the windows (2e6 entries at n = 1500,
+    slower to canonicalise than the sparse cumulative-sum form built here) and
+    padding with variables fixed at zero, which slows the interior-point solve and
+    can break Clarabel on this log det cone. Measured: compiling a round takes
+    about a fifth of its solve (0.16 s of 1.0 s at 1500 candidates, 8 modes,
+    spacing 0.03), and there are 1-4 rounds.
+    """
     n, d = idx.size, atoms.d
     # Diagonal congruence scaling (log det shifts by a constant): the Gramian's position
     # and velocity states differ in scale by omega^2, which an interior-point solver

@@ -44,6 +44,7 @@ def run(ctx: StudyContext) -> StudyResult:
     runs = {
         "greedy (thesis, no spacing)": dict(strategy="greedy"),
         "greedy": dict(strategy="greedy", min_spacing=spacing),
+        "spread-qp (penalty only, no spacing)": dict(strategy="spread-qp"),
         "spread-qp": dict(strategy="spread-qp", min_spacing=spacing),
         "relax": dict(strategy="relax", min_spacing=spacing),
     }
@@ -106,7 +107,7 @@ def run(ctx: StudyContext) -> StudyResult:
 
     md = f"""Uniform cantilever aluminium strip 1 m x 25 mm x 2 mm, {n_el} Hermite elements,
 {r} modes ({', '.join(f'{w:.1f}' for w in res['relax'].frequencies)} rad/s), {k} point forces on
-{n_cand} candidates, minimum spacing {spacing} m (except the thesis greedy). Measure:
+{n_cand} candidates, minimum spacing {spacing} m (except the rows marked "no spacing"). Measure:
 `log det(S S^T)` of the modal influence; bound: certified upper bound from the
 Joshi-Boyd relaxation with window constraints (same constraints as the run).
 
@@ -117,7 +118,9 @@ Joshi-Boyd relaxation with window constraints (same constraints as the run).
 The greedy Hamdan-Nayfeh rule inserts neighbouring nodes at the same spots when no
 spacing is imposed (Fig. 10 left) and stays far below the bound even with the spacing;
 the spread QP (one convex QP per insertion, then swaps) and the relaxation (rounded,
-then swaps) end close to the bound. Condition numbers before the {r}th insertion are
+then swaps) end close to the bound. Without a spacing the spread penalty alone keeps
+the spread QP's actuators apart (its bound is the unconstrained one, whose optimum
+pairs actuators up, so its gap is what the spread costs in log det). Condition numbers before the {r}th insertion are
 infinite (fewer actuators than modes) and not drawn.
 """
     return StudyResult("Adaptive actuator aggregation on a cantilever strip", md, numbers, [fig10, fig11])

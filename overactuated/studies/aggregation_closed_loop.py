@@ -20,15 +20,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..aggregation import aggregate
+from ..systems import MechanicalSystem
 from .aggregation_beam import strip
 from .registry import StudyContext, StudyResult, study
 
 
 def _spectrum(M, C, K):
+    """Eigenvalues of ``M q'' + C q' + K q = 0`` (first-order form of :class:`MechanicalSystem`)."""
     n = M.shape[0]
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
-    lam = np.linalg.eigvals(A)
+    lam = np.linalg.eigvals(MechanicalSystem(M, C, K, np.zeros((n, 1))).to_linear().A)
     return lam[np.argsort(np.abs(lam))]
 
 
