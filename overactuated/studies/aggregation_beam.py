@@ -120,7 +120,7 @@ spacing is imposed (Fig. 10 left) and stays far below the bound even with the sp
 the spread QP (one convex QP per insertion, then swaps) and the relaxation (rounded,
 then swaps) end close to the bound. Without a spacing the spread penalty alone keeps
 the spread QP's actuators apart (its bound is the unconstrained one, whose optimum
-pairs actuators up, so its gap is what the spread costs in log det). Condition numbers before the {r}th insertion are
-infinite (fewer actuators than modes) and not drawn.
+pairs actuators up, so its gap is what the spread costs in log det). Condition numbers
+before the {r}th insertion are infinite (fewer actuators than modes) and not drawn.
 """
     return StudyResult("Adaptive actuator aggregation on a cantilever strip", md, numbers, [fig10, fig11])
