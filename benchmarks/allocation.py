@@ -3,9 +3,12 @@
     .venv/bin/python benchmarks/allocation.py [--samples N] [--reference-samples K]
 
 Per case (ADMIRE 3x4, an octorotor 3x8, random 6x16): median and p99 latency of
-the default ``Constrained`` call (DAQP path), of the bare DAQP model solve it wraps,
-of the CVXPY/Clarabel reference and of pinv+clip; DAQP iterations cold (fresh
-workspace) vs hot (previous working set); moment error of SLS vs pinv+clip;
+the default ``Constrained`` call (DAQP path), of the bare DAQP model update + solve,
+of the CVXPY/Clarabel reference, of pinv+clip (``PinvClip``, with the same per-call
+checks and result object) and of the raw ``clip(P v)`` alone; DAQP iterations cold
+(fresh workspace) vs hot (0 when the call was answered on the kept working set
+without a DAQP solve; the share of such calls is reported); moment error of SLS vs
+pinv+clip;
 ``max |u - u*|`` against the CVXPY reference and, where enumeration is feasible
 (m <= 8), against brute-force KKT enumeration. Also the batch rate of
 ``MinimumNorm`` for 3 x 10. BLAS is pinned to one thread. On a shared machine the
@@ -85,6 +88,8 @@ def run_case(model, N, K, brute_max):
     it_cold = np.array([Constrained(B, lo, hi)(v).iterations for v in V[: min(N, 300)]])
     t_bare = bare_daqp(alloc, V)
     pres, t_pinv = timed(pinv, V)
+    P = pinv.P
+    _, t_raw = timed(lambda v: np.minimum(np.maximum(P.dot(v), lo), hi), V)
     err_sls = np.linalg.norm(np.array([v - B @ r.u for v, r in zip(V, res)]), axis=1)
     err_pinv = np.linalg.norm(np.array([v - B @ r.u for v, r in zip(V, pres)]), axis=1)
     ref = Constrained(B, lo, hi, solver="cvxpy")
@@ -106,7 +111,8 @@ def run_case(model, N, K, brute_max):
         "fast_med_sat": np.median(t_fast[sat]) if sat.any() else np.nan,
         "bare_med": np.median(t_bare),
         "ref_med": np.median(t_ref), "ref_p99": np.percentile(t_ref, 99),
-        "pinv_med": np.median(t_pinv), "pinv_p99": np.percentile(t_pinv, 99),
+        "pinv_med": np.median(t_pinv), "pinv_p99": np.percentile(t_pinv, 99), "raw_med": np.median(t_raw),
+        "kept": np.mean(it_hot == 0),
         "it_cold": np.mean(it_cold), "it_hot": np.mean(it_hot), "it_hot_med": np.median(it_hot),
         "rms_sls": np.sqrt(np.mean(err_sls ** 2)), "rms_pinv": np.sqrt(np.mean(err_pinv ** 2)),
         "dev_ref": dev_ref, "dev_bf": dev_bf, "violation": violation, "solvers": cnt,
@@ -136,20 +142,22 @@ def main():
     print(f"# allocation benchmark ({args.samples} demands per case; load average {load:.1f} on "
           f"{os.cpu_count()} cores; BLAS pinned to 1 thread; times in microseconds per call)\n")
     print("| case | saturated | SLS default med / p99 | (exact / saturated med) | bare DAQP solve med "
-          "| CVXPY ref med / p99 | pinv+clip med / p99 | CVXPY / SLS | SLS / pinv+clip |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| CVXPY ref med / p99 | pinv+clip med / p99 | raw clip(P v) med | CVXPY / SLS | SLS / pinv+clip |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['case']} | {100 * r['saturated_share']:.0f} % | "
               f"{r['fast_med']:.1f} / {r['fast_p99']:.1f} | "
               f"{r['fast_med_exact']:.1f} / {r['fast_med_sat']:.1f} | {r['bare_med']:.1f} | "
               f"{r['ref_med']:.0f} / {r['ref_p99']:.0f} | {r['pinv_med']:.1f} / {r['pinv_p99']:.1f} | "
+              f"{r['raw_med']:.1f} | "
               f"{r['ref_med'] / r['fast_med']:.0f}x | {r['fast_med'] / r['pinv_med']:.1f}x |")
-    print("\n| case | DAQP iterations cold / hot (mean) | RMS moment error SLS / pinv+clip "
-          "| max abs(u - u*) vs brute force | vs CVXPY ref | max bound violation | solvers used |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| case | DAQP iterations cold / hot (mean) | calls on the kept working set "
+          "| RMS moment error SLS / pinv+clip | max abs(u - u*) vs brute force | vs CVXPY ref "
+          "| max bound violation | solvers used |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         bf = "n/a (m too large)" if r["dev_bf"] is None else f"{r['dev_bf']:.1e}"
-        print(f"| {r['case']} | {r['it_cold']:.2f} / {r['it_hot']:.2f} | "
+        print(f"| {r['case']} | {r['it_cold']:.2f} / {r['it_hot']:.2f} | {100 * r['kept']:.0f} % | "
               f"{r['rms_sls']:.4g} / {r['rms_pinv']:.4g} "
               f"({r['rms_sls'] / r['rms_pinv']:.2f}x) | {bf} | {r['dev_ref']:.1e} | {r['violation']:.1e} | "
               f"{r['solvers']} |")

@@ -15,12 +15,14 @@ cannot reach an axis passes that part on instead of producing huge gains.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InputError, describe
 from . import checks
 from .minimum_norm import truncated_pinv
-from .result import AllocationResult, exact_tolerance, status_of
+from .result import AllocationResult, build_result, status_of
 
 
 def _setup(B, v, lower, upper):
@@ -51,15 +53,31 @@ class PinvClip:
     def __init__(self, B, lower, upper, *, weight=None):
         self.B = checks.effectiveness(B)
         self.lower, self.upper = checks.limits(lower, upper, self.B.shape[1])
-        self.P = truncated_pinv(self.B, weight)[0]
+        self.P = np.ascontiguousarray(truncated_pinv(self.B, weight)[0])
+        self._v_shape = (self.B.shape[0],)
+        self._r_buf = np.zeros(self.B.shape[0])
 
     def __call__(self, v, lower=None, upper=None) -> AllocationResult:
-        v = checks.demand(v, self.B.shape[0])
+        # The same per-call work as Constrained's real-time path, so that the comparison in
+        # benchmarks/allocation.py measures the allocators, not the wrappers: a shape and
+        # finiteness check, one product, the clip in place, the status on Python floats.
+        v = np.asarray(v, dtype=float)
+        if v.shape != self._v_shape:
+            v = checks.demand(v, self.B.shape[0])
+        vl = v.tolist()
+        if not math.isfinite(sum(vl)):
+            v = checks.demand(v, self.B.shape[0])
         lo = self.lower if lower is None else lower
         hi = self.upper if upper is None else upper
-        u = np.minimum(np.maximum(self.P @ v, lo), hi)
-        status = "exact" if np.abs(self.B @ u - v).max() <= exact_tolerance(v) else "saturated"
-        return AllocationResult.build(u, status, 0, "pinv-clip", self.B, v, self.lower, self.upper, lo, hi)
+        u = self.P.dot(v)
+        np.maximum(u, lo, out=u)
+        np.minimum(u, hi, out=u)
+        r = self._r_buf
+        self.B.dot(u, out=r)
+        r -= v
+        tol = 1e-8 * max(1.0, max(map(abs, vl))) if vl else 1e-8
+        status = "exact" if max(map(abs, r.tolist()), default=0.0) <= tol else "saturated"
+        return build_result(u, status, 0, "pinv-clip", self.B, v, self.lower, self.upper, lo, hi)
 
 
 def redistributed_pseudo_inverse(B, v, lower, upper, *, weight=None) -> AllocationResult:

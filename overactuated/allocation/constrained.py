@@ -33,6 +33,9 @@ demands within about 1e-9 (relative) of the attainable set's boundary.
 
 from __future__ import annotations
 
+import math
+from operator import le as _le
+
 import numpy as np
 
 from ..errors import BoundsError, InputError, ShapeError, SolverError, describe
@@ -41,7 +44,8 @@ from ..validation import as_vector
 from . import checks
 from .fast import DaqpSLS, DaqpWLS, SolveFailed
 from .reference import CvxpySLS, CvxpyWLS
-from .result import AllocationResult, exact_tolerance
+from .result import AllocationResult
+from .result import build_result as _build
 
 CLIP_TOL = 1e-7
 _SOLVERS = ("daqp", "cvxpy")
@@ -148,7 +152,7 @@ class Constrained:
         if solver == "daqp":
             try:
                 if method == "sls":
-                    self._fast = DaqpSLS(B, levels_T, Hu, self.preferred, self.fixed, self.lower)
+                    self._fast = DaqpSLS(B, levels_T, Hu, self.preferred, self.fixed, self.lower, self.upper)
                 else:
                     self._fast = DaqpWLS(B, self.Wv, Hu, self.preferred, self.gamma, self.fixed)
             except SolveFailed:
@@ -159,6 +163,9 @@ class Constrained:
         self._clip_tol2 = float(np.min(self._clip_tol)) ** 2
         # A feasible exact attempt meets every axis when the rows have full rank.
         self._exact_means_met = isinstance(self._fast, DaqpSLS) and self._fast.r == n
+        self._v_shape = (n,)
+        self._lower_list, self._upper_list = self.lower.tolist(), self.upper.tolist()
+        self._r_buf = np.zeros(n)
 
     def _build_reference(self):
         if self.method == "sls":
@@ -192,25 +199,48 @@ class Constrained:
     def __call__(self, v, u_prev=None) -> AllocationResult:
         """Allocate the demand ``v`` (n,), with rate limits from ``u_prev`` (m,) if given."""
         B = self.B
-        v = checks.demand(v, B.shape[0])
+        # Cheap per-call checks (everything else was validated in __init__): shape, then
+        # finiteness from one sum over a Python list (a NaN/Inf entry makes it non-finite;
+        # a finite sum that overflowed is re-checked entry by entry by checks.demand).
+        v = np.asarray(v, dtype=float)
+        if v.shape != self._v_shape:
+            v = checks.demand(v, B.shape[0])
+        vl = v.tolist()
+        if not math.isfinite(sum(vl)):
+            v = checks.demand(v, B.shape[0])
         if u_prev is None or self.step is None:
             lo, hi = self.lower, self.upper
         else:
             lo, hi = self.limits(u_prev)
         solver = self.solver
-        u = None
+        u = u_fast = None
         exact = None
+        unclipped = False
         if self._fast is not None:
             try:
                 u, iters, exact = self._fast.solve(v, lo, hi)
             except SolveFailed:
                 u = None
             if u is not None:
-                uc = np.minimum(u, hi)
-                np.maximum(uc, lo, out=uc)
-                # DAQP meets bounds to its primal tolerance (1e-11); anything larger is a failure.
-                d = uc - u
-                u = uc if d @ d <= self._clip_tol2 else None
+                u_fast = u
+                # Box test on Python floats (cheaper than two ufuncs on tiny arrays); only an
+                # answer outside the box is clipped, and only if DAQP's primal tolerance
+                # (1e-11) explains the excess; anything larger is a failure.
+                lr = self._fast.last_residual
+                if lr is not None and lr[0] is u and lr[3]:
+                    unclipped = True  # the explicit route certified this u inside the box
+                else:
+                    ul = u.tolist()
+                    if lo is self.lower:
+                        lol, hil = self._lower_list, self._upper_list
+                    else:
+                        lol, hil = lo.tolist(), hi.tolist()
+                    unclipped = all(map(_le, lol, ul)) and all(map(_le, ul, hil))
+                if not unclipped:
+                    uc = np.minimum(u, hi)
+                    np.maximum(uc, lo, out=uc)
+                    d = uc - u
+                    u = uc if np.dot(d, d) <= self._clip_tol2 else None
             if u is None:
                 solver = "daqp->cvxpy"
         if u is None:
@@ -233,7 +263,16 @@ class Constrained:
                     pass
         if exact is True and self._exact_means_met:
             status = "exact"
+        elif unclipped and self._fast.last_residual is not None and self._fast.last_residual[0] is u_fast:
+            # the warm route already has B u - v for this very u (unclipped): same test, no recompute
+            _, r, vmax, _ = self._fast.last_residual  # r: B u - v as a list
+            status = "exact" if max(map(abs, r), default=0.0) <= 1e-8 * max(1.0, vmax) else "saturated"
         else:
-            r = B @ u - v
-            status = "exact" if np.abs(r).max() <= exact_tolerance(v) else "saturated"
-        return AllocationResult.build(u, status, iters, solver, B, v, self.lower, self.upper, lo, hi)
+            # max |B u - v| against exact_tolerance(v) = 1e-8 max(1, max |v|), on Python floats
+            # (n is small; numpy reductions cost microseconds each on tiny arrays).
+            r = self._r_buf
+            B.dot(u, out=r)
+            r -= v
+            tol = 1e-8 * max(1.0, max(map(abs, vl))) if vl else 1e-8
+            status = "exact" if max(map(abs, r.tolist()), default=0.0) <= tol else "saturated"
+        return _build(u, status, iters, solver, B, v, self.lower, self.upper, lo, hi)

@@ -42,6 +42,23 @@ SLS (lexicographic) is done in *levels* (the priority groups, then the effort):
    objective against the proximal solution); a failed check makes
    :class:`~overactuated.allocation.Constrained` fall back to the CVXPY reference.
 
+Shortcuts for demand trajectories (single level, position box; every one certified,
+else the steps above run):
+
+4. Kept working set (:meth:`DaqpSLS._explicit_solve`): after a DAQP answer, its working
+   set (active bounds with sides; for a saturated answer also the strictly saturated
+   set) is kept as the explicit KKT solution ``u = K z``, ``z = [v; 1; 1 + max|v|]``,
+   together with certificate rows in the same product: the free actuators inside the
+   box (with a margin covering round-off, so u needs no clipping), the multipliers of
+   the active bounds with the right sign and, for a saturated set, the first-stage KKT
+   conditions of 5. One matrix-vector product and a max over a Python list replace the
+   DAQP call whenever the next demand has the same working set (most samples of a
+   smooth trajectory); ``iterations`` then reads 0.
+5. Warm saturated set (:meth:`DaqpSLS._warm_saturated`): after a saturated answer, the
+   next call first solves only the effort stage with the same strictly saturated set
+   and certifies it by the first-stage KKT conditions (gradient of the level pushing
+   outward on that set, zero on the others), which make it the exact SLS answer.
+
 WLS is a single strictly convex QP on a persistent model, written with a residual
 variable so that its Hessian does not carry gamma (:class:`DaqpWLS`).
 """
@@ -92,7 +109,7 @@ def _qp(H, f, A, lo, hi, fixed, b_eq, *, prox=False):
 class DaqpSLS:
     """Lexicographic (SLS, prioritised) allocation with DAQP (see the module docstring)."""
 
-    def __init__(self, B, levels_T, Hu, up, fixed, held=None):
+    def __init__(self, B, levels_T, Hu, up, fixed, held=None, upper=None):
         self.B = B
         n, m = B.shape
         self.levels_T = levels_T  # list of (rows_k x n) matrices: level k rows are T_k B, rhs T_k v
@@ -110,6 +127,11 @@ class DaqpSLS:
         R = np.zeros((R_F.shape[0], m))
         R[:, free] = R_F
         held = np.zeros(m) if held is None else np.asarray(held, dtype=float)
+        # Position limits (the warm route's box when there are no rate limits).
+        self._pos_lo = held
+        self._pos_hi = held if upper is None else np.asarray(upper, dtype=float)
+        self._b_scale = 1e-300 + float(np.abs(B).sum(axis=1).max()
+                                       * max(np.abs(self._pos_lo).max(), np.abs(self._pos_hi).max()))
         self.v_off = B[:, fixed] @ held[fixed]
         self.has_held = bool(np.any(self.v_off))
         self._box_lo = self._box_hi = None
@@ -117,6 +139,7 @@ class DaqpSLS:
         self.M_rhs = Mr @ T_all
         self.M_perp = Mp @ T_all
         self.single = len(levels_T) == 1
+        self._check_perp = not self.single and bool(self.M_perp.size)
         r = R.shape[0]
         self.r = r
         self._bu = np.zeros(m + r)
@@ -130,44 +153,223 @@ class DaqpSLS:
         sense[m:] = _EQ
         self._m = m
         self._model = None
+        # Warm start of the saturated route (see :meth:`_warm_saturated`): the strictly
+        # saturated set (and sides) of the last certified saturated answer, and its models.
+        self._warm = None  # certificate/model entry of the last strictly saturated set
+        self._explicit = None  # explicit solution of the last working set (see solve)
+        self._exp_cache = {}
+        self._explicit_ok = self.single and not self.overdetermined
+        self._Hinv = np.linalg.inv(Hu)
+        self._h_norm = float(np.linalg.norm(Hu, 2))
+        self._warm_cache = {}
+        # (x, B x - v as a list, max |v|, x certified inside the box) of the last warm or
+        # explicit answer, so the caller need not recompute the residual for the status nor
+        # re-test the box (it checks that it got this very x back).
+        self.last_residual = None
+        self._G = B.T @ (T_all.T @ T_all)  # level gradient map: g = G (B u - v), single level
+        self._g_scale = float(np.abs(self._G).sum(axis=1).max() + np.linalg.norm(self._G, 2))
         if self.overdetermined:
             return
+        # The model keeps pointers to these two buffers (DAQP's setup stores contiguous float
+        # arrays without copying), so a call writes the right-hand side in place and only
+        # needs ``update(bupper=...)`` to refresh DAQP's internal bounds.
+        bu, bl = self._bu, self._bl
+        bu[:m] = 1.0
+        bl[:m] = -1.0
+        self._bu_eq = bu[m:]
+        self._bl_eq = bl[m:]
+        self._res_buf = np.zeros(r)
         self._model = daqp.Model()
-        flag = self._model.setup(Hu, self.f_u, R.copy() if r else np.zeros((0, m)),
-                                 np.concatenate([np.ones(m), np.zeros(r)]),
-                                 np.concatenate([-np.ones(m), np.zeros(r)]), sense)
+        flag = self._model.setup(Hu, self.f_u, R.copy() if r else np.zeros((0, m)), bu, bl, sense)
         if isinstance(flag, tuple):
             flag = flag[0]
         if flag < 0:
             raise SolveFailed(f"DAQP setup failed with exit flag {flag}")
         self._model.settings = SETTINGS
+        self._hot = (self.M_rhs, self._bu_eq, self._model, self.R, self._res_buf, bu)
 
     def solve(self, v, lo, hi):
-        """Return ``(u, iterations, exact_attempt_ok)``; raises SolveFailed."""
-        m = self._m
+        """Return ``(u, iterations, exact_attempt_ok)``; raises SolveFailed.
+
+        First the explicit solution of the last working set (:meth:`_explicit_solve`, no
+        DAQP call), then DAQP (:meth:`_solve_daqp`), whose answer's working set is kept.
+        """
+        if self._explicit_ok and lo is self._pos_lo and hi is self._pos_hi:
+            ent = self._explicit
+            if ent is not None:
+                out = self._explicit_solve(ent, v)
+                if out is not None:
+                    return out
+            u, its, exact = self._solve_daqp(v, lo, hi)
+            self._explicit = self._explicit_from(u, exact)
+            return u, its, exact
+        return self._solve_daqp(v, lo, hi)
+
+    def _explicit_solve(self, ent, v):
+        """The answer on a known working set, or None when its certificate fails.
+
+        ``ent`` holds ``Y = K z`` with ``z = [v; 1; 1 + max|v|]``: rows ``u`` (the KKT
+        solution of the working set, affine in v), ``B u - v``, then certificate rows
+        that are all <= 0 exactly when u is the optimum: the free actuators within the
+        box, the multipliers of the active bounds with the right sign and, for a
+        saturated set, the first-stage KKT conditions of :meth:`_warm_saturated`.
+        """
+        z, big, Y, m, n, kind = ent
+        vmax = max(map(abs, v.tolist()))
+        z[:n] = v
+        z[-1] = 1.0 + vmax
+        big.dot(z, out=Y)
+        yl = Y.tolist()
+        if max(yl[m + n:]) > 0.0:
+            self._explicit = None
+            return None
+        u = Y[:m].copy()
+        self.last_residual = (u, yl[m:m + n], vmax, True)
+        if kind:  # exact-attempt working set
+            self._warm = None
+            return u, 0, True
+        return u, 0, False
+
+    def _explicit_from(self, u, exact):
+        """Explicit entry of the working set of a DAQP answer (cached), or None."""
+        lo, hi = self._pos_lo, self._pos_hi
+        tol = 1e-12 * (1.0 + hi - lo)
+        at_hi = u >= hi - tol
+        at_lo = (u <= lo + tol) & ~at_hi
+        if exact:
+            fixed = self.fixed
+            key = (True, at_hi.tobytes(), at_lo.tobytes())
+        elif self._warm is not None:
+            w = self._warm
+            fixed = w["fixed"]
+            key = (False, w["strict"].tobytes(), w["upper_side"].tobytes(), at_hi.tobytes(), at_lo.tobytes())
+        else:
+            return None
+        ent = self._exp_cache.get(key)
+        if ent is None:
+            act = (at_hi | at_lo) & ~fixed
+            act_up = at_hi & act
+            try:
+                ent = self._build_explicit(exact, fixed, act, act_up, self._warm)
+            except np.linalg.LinAlgError:
+                ent = False
+            if len(self._exp_cache) > 512:
+                self._exp_cache.clear()
+            self._exp_cache[key] = ent
+        return ent or None
+
+    def _build_explicit(self, exact, fixed, act, act_up, warm):
+        """Build the product matrix of :meth:`_explicit_solve` for one working set."""
+        B = self.B
+        n, m = B.shape
+        lo, hi = self._pos_lo, self._pos_hi
+        nz = n + 2
+        if exact:
+            rows = self.R
+            Ez_rhs = np.hstack([self.M_rhs, -(self.M_rhs @ self.v_off)[:, None]])
+            ufix = lo  # stuck actuators: lower == upper
+        else:
+            rows = warm["rows"]
+            Ez_rhs = np.hstack([warm["Mv"], -warm["c"][:, None]])
+            ufix = np.where(warm["upper_side"], hi, lo)
+        r = rows.shape[0]
+        eq_idx = np.flatnonzero(fixed | act)
+        E = np.vstack([rows, np.eye(m)[eq_idx]])
+        vals = np.where(act_up, hi, np.where(act, lo, ufix))
+        Ez = np.zeros((E.shape[0], nz))
+        Ez[:r, :n + 1] = Ez_rhs
+        Ez[r:, n] = vals[eq_idx]
+        Hinv = self._Hinv
+        if E.shape[0] > m:
+            return False
+        HE = Hinv @ E.T
+        S = E @ HE
+        # E must have full row rank (S positive definite, not nearly singular)
+        ev = np.linalg.eigvalsh(S)
+        if ev[0] <= 1e-10 * ev[-1]:
+            return False
+        Sinv = np.linalg.inv(S)
+        # KKT of min 1/2 u'Hu + f'u s.t. E u = e:  u = -H^-1 (f + E' mu),  mu = -S^-1 (e + E H^-1 f)
+        Kmu = -Sinv @ Ez
+        Kmu[:, n] -= Sinv @ (E @ (Hinv @ self.f_u))
+        Ku = -HE @ Kmu
+        Ku[:, n] -= Hinv @ self.f_u
+        # Actuators held on a bound read exactly that value (a row with only the constant).
+        Ku[eq_idx] = 0.0
+        Ku[eq_idx, n] = vals[eq_idx]
+        Kres = B @ Ku
+        Kres[:, :n] -= np.eye(n)
+        free = np.flatnonzero(~(fixed | act))
+        # Free actuators strictly inside by a margin that covers the rounding of the two
+        # products (row i of u and its certificate row, |z_j| <= 1 + max|v|): the u returned
+        # is then inside the box as computed, with no clipping.
+        rowabs = np.abs(Ku).sum(axis=1)
+        margin = 1e-14 * (1.0 + np.maximum(np.abs(lo), np.abs(hi))) + 20.0 * nz * np.finfo(float).eps * rowabs
+        up_rows = Ku[free].copy()
+        up_rows[:, n] -= hi[free]
+        up_rows[:, -1] += margin[free]
+        lo_rows = -Ku[free]
+        lo_rows[:, n] += lo[free]
+        lo_rows[:, -1] += margin[free]
+        # L = f(u) + mu'(E u - e): an upper bound needs mu >= 0, a lower one mu <= 0
+        tm = 1e-9 * self._h_norm * (1.0 + float(np.max(hi - lo)))
+        act_idx = np.flatnonzero(act)
+        pos = r + np.searchsorted(eq_idx, act_idx)
+        sgn = np.where(act_up[act_idx], 1.0, -1.0)
+        mu_rows = -sgn[:, None] * Kmu[pos]
+        mu_rows[:, -1] -= tm
+        cert = [up_rows, lo_rows, mu_rows]
+        if not exact:
+            # first-stage KKT on e = B u - v (see _warm_saturated): K e + col tol <= 0
+            K, col = warm["K"], warm["col"]
+            rows1 = K @ Kres
+            rows1[:, -1] += col * 1e-9 * self._g_scale * (self._b_scale + 1.0)
+            cert.append(rows1)
+        cert = np.vstack(cert)
+        if cert.shape[0] == 0:
+            cert = np.r_[np.zeros(nz - 1), -1.0][None, :]
+        big = np.ascontiguousarray(np.vstack([Ku, Kres, cert]))
+        z = np.zeros(nz)
+        z[n] = 1.0
+        return (z, big, np.zeros(big.shape[0]), m, n, bool(exact))
+
+    def _solve_daqp(self, v, lo, hi):
+        """The DAQP routes (module docstring); raises SolveFailed."""
+        if self._warm is not None:
+            # The last demand was saturated: demands move smoothly, so the same strictly
+            # saturated set most likely holds again; its answer is certified by the KKT
+            # conditions of the first stage or discarded (then the cold route below runs).
+            out = self._warm_saturated(v, lo, hi)
+            if out is not None:
+                return out
         if self.overdetermined:
             perp_ok = False
-        elif self.single or not self.M_perp.size:
-            perp_ok = True
-        else:
+        elif self._check_perp:
             perp_ok = np.abs(self.M_perp @ (v - self.v_off)).max() <= 1e-12 * (1.0 + np.abs(v).max())
+        else:
+            perp_ok = True
         if perp_ok:
-            bu, bl = self._bu, self._bl
+            M_rhs, rhs, model, R, res, bu = self._hot
             if lo is not self._box_lo or hi is not self._box_hi:
                 # Without rate limits the box is the same arrays at every call: no copy.
+                m = self._m
                 bu[:m] = hi
-                bl[:m] = lo
+                self._bl[:m] = lo
                 self._box_lo, self._box_hi = lo, hi
-            np.dot(self.M_rhs, v - self.v_off if self.has_held else v, out=self._rhs)
-            bu[m:] = self._rhs
-            bl[m:] = self._rhs
-            self._model.update(bupper=bu, blower=bl)
-            x, _, flag, info = self._model.solve()
+            M_rhs.dot(v - self.v_off if self.has_held else v, out=rhs)
+            # Only bupper is passed: the model reads both bounds from the buffers it was set up
+            # with, and an equality row (sense 5) uses its upper bound (the equality check below
+            # would catch a DAQP that read the stale lower one).
+            model.update(bupper=bu)
+            x, _, flag, info = model.solve()
             if flag == 1:
-                # Verify the equalities before trusting the exit flag.
-                res = self.R @ x - self._rhs
-                e2 = res @ res
-                if e2 <= self._eq_tol2 or e2 <= self._eq_tol2 * (self._rhs @ self._rhs):
+                # Verify the equalities before trusting the exit flag (sums of squares on Python
+                # floats: a numpy dot of two tiny vectors costs more than the list round trip).
+                R.dot(x, out=res)
+                res -= rhs
+                if sum([a * a for a in res.tolist()]) <= self._eq_tol2 * (
+                        1.0 + sum([a * a for a in rhs.tolist()])):
+                    self._warm = None
                     return x, info["iterations"], True
             elif flag != -1:
                 raise SolveFailed(f"DAQP exit flag {flag}")
@@ -180,8 +382,120 @@ class DaqpSLS:
                     pass  # the general level path below certifies or raises
         else:
             its = 0
+        self._warm = None
         u, its2 = lexicographic_levels(self, v, lo, hi)
         return u, its + its2, False
+
+    def _warm_entry(self, key):
+        """Effort-stage model and certificate data for one (strict set, sides) key."""
+        entry = self._warm_cache.get(key)
+        if entry is not None:
+            return entry
+        m = self._m
+        strict = np.frombuffer(key[0], dtype=bool).copy()
+        upper_side = np.frombuffer(key[1], dtype=bool).copy()
+        _, rows, rhs_map, C_fix, fixed, _, _ = self._final_model(strict)
+        r = rows.shape[0]
+        if int(np.sum(fixed)) + r > m:
+            self._warm_cache[key] = False
+            return False
+        T = self.levels_T[0]
+        W = ~fixed
+        # The strict actuators sit on their bounds, at this side; stuck ones at their value.
+        ufix = np.where(upper_side, self._pos_hi, self._pos_lo)
+        bu = np.concatenate([np.where(strict, ufix, self._pos_hi), np.zeros(r)])
+        bl = np.concatenate([np.where(strict, ufix, self._pos_lo), np.zeros(r)])
+        sense = np.zeros(m + r, dtype=np.int32)
+        sense[:m][fixed] = _EQ
+        sense[m:] = _EQ
+        model = daqp.Model()
+        flag = model.setup(self.Hu, self.f_u, rows if r else np.zeros((0, m)), bu, bl, sense)
+        flag = flag[0] if isinstance(flag, tuple) else flag
+        if flag < 0:
+            self._warm_cache[key] = False
+            return False
+        model.settings = SETTINGS
+        # Certificate rows on e = B u - v: the level gradient is g = G e. Stage-1 KKT:
+        # s_i g_i < -tol on the strict set (s = +1 at an upper bound: the gradient pushes
+        # outward, so it is a strictly saturated actuator of every minimiser), |g_i| <= tol
+        # on the working ones. With the last column multiplying tol: max(K [e; tol]) <= 0.
+        G = self._G
+        s = np.where(upper_side, 1.0, -1.0)
+        S_idx = np.flatnonzero(strict)
+        W_idx = np.flatnonzero(W)
+        K = np.vstack([s[S_idx, None] * G[S_idx], G[W_idx], -G[W_idx]])
+        col = np.concatenate([np.ones(S_idx.size), -np.ones(2 * W_idx.size)])
+        if K.shape[0] == 0:  # pragma: no cover - S is never empty here
+            self._warm_cache[key] = False
+            return False
+        n = self.B.shape[0]
+        # One product gives both the residual and the certificate: with z = [x; v; 1; tol],
+        # Y = [[B, -I, 0, 0], [K B, -K, 0, col]] z, Y[:n] = B x - v, Y[n:] = K (B x - v) + col tol.
+        big = np.zeros((n + K.shape[0], m + n + 2))
+        big[:n, :m] = self.B
+        big[:n, m:m + n] = -np.eye(n)
+        big[n:, :m] = K @ self.B
+        big[n:, m:m + n] = -K
+        big[n:, -1] = col
+        z = np.zeros(m + n + 2)
+        z[m + n] = 1.0
+        Mv = rhs_map @ T
+        c = rhs_map @ (C_fix @ ufix[fixed])
+        # the right-hand side Mv v - c from the tail [v; 1; tol] of z
+        Mvc = np.hstack([Mv, -c[:, None], np.zeros((r, 1))])
+        entry = dict(model=model, bu=bu, bl=bl, bu_eq=bu[m:], Mv=Mv, Mvc=Mvc, rows=rows, c=c, K=K, col=col,
+                     Mc=rhs_map @ C_fix, fixed=fixed, strict=strict,
+                     upper_side=upper_side, big=big, Y=np.zeros(big.shape[0]), z=z, z_x=z[:m],
+                     z_v=z[m:m + n], z_tail=z[m:], box=(self._pos_lo, self._pos_hi), n=n)
+        entry["hot"] = (model, bu, entry["bu_eq"], Mvc, z, entry["z_v"], entry["z_x"], entry["z_tail"],
+                        big, entry["Y"], n)
+        if len(self._warm_cache) > 256:
+            self._warm_cache.clear()
+        self._warm_cache[key] = entry
+        return entry
+
+    def _warm_saturated(self, v, lo, hi):
+        """Single-level SLS from the last strictly saturated set, or None if not certified.
+
+        With the set S of strictly saturated actuators (and their sides) fixed, one QP
+        gives the minimum effort over the u that meet the level's least-squares
+        conditions on the others. Its answer x is the exact SLS answer when (a) x
+        satisfies the first stage's KKT conditions, which makes it a least-squares
+        minimiser, so ``a* = C x`` and the gradient ``g*`` is known, and (b) every
+        actuator of S has ``g*_i`` strictly pushing outward, so it sits on that bound in
+        every minimiser: the QP's feasible set is then exactly the set of minimisers.
+        """
+        entry = self._warm
+        model, bu, rhs, Mvc, z, z_v, z_x, z_tail, big, Y, n = entry["hot"]
+        z_v[:] = v
+        box = entry["box"]
+        if lo is box[0] and hi is box[1]:
+            # rhs = Mv v - c in one product on the tail [v; 1; .] of z
+            Mvc.dot(z_tail, out=rhs)
+        else:
+            m = self._m
+            entry["Mv"].dot(v, out=rhs)
+            ufix = np.where(entry["upper_side"], hi, lo)
+            strict = entry["strict"]
+            bu[:m] = np.where(strict, ufix, hi)
+            entry["bl"][:m] = np.where(strict, ufix, lo)
+            rhs -= entry["Mc"] @ ufix[entry["fixed"]]
+            entry["box"] = (lo, hi)
+        model.update(bupper=bu)
+        x, _, flag, info = model.solve()
+        if flag != 1:
+            self._warm = None
+            return None
+        vmax = max(map(abs, v.tolist()))
+        z_x[:] = x
+        z[-1] = 1e-9 * self._g_scale * (self._b_scale + vmax)
+        big.dot(z, out=Y)
+        yl = Y.tolist()
+        if max(yl[n:]) > 0.0:
+            self._warm = None
+            return None
+        self.last_residual = (x, yl[:n], vmax, False)
+        return x, info["iterations"], False
 
     def _setup_saturated(self):
         """Persistent models of the single-level saturated path (built on first need)."""
@@ -277,6 +591,7 @@ class DaqpSLS:
             for rule in (0, 1):
                 try:
                     x, it = self._finish(xe[:m], lam, d, lo, hi, rule)
+                    self._warm = self._warm_entry(self._last_key) or None
                     return x, its + it
                 except SolveFailed:
                     pass
@@ -340,6 +655,7 @@ class DaqpSLS:
         # wrongly fixed actuator raises the objective by far more than that.
         if eq @ eq > 1e-20 * (1.0 + rhs @ rhs) or float(res @ res) > obj_e + 1e-13 * (1.0 + d @ d):
             raise SolveFailed("saturated-stage certificate failed")
+        self._last_key = (strict.tobytes(), (strict & (val == hi) & (hi > lo)).tobytes())
         return x, info["iterations"]
 
 
@@ -432,6 +748,8 @@ class DaqpWLS:
     conditioned as ``W_u`` whatever gamma is (the raw ``W_u^T W_u + gamma B^T W_v^2 B``
     loses up to 1e-7 at gamma ||B||^2 = 1e8; this form stays at 1e-13).
     """
+
+    last_residual = None  # (no warm route here; see DaqpSLS.last_residual)
 
     def __init__(self, B, Wv, Hu, up, gamma, fixed):
         n, m = B.shape

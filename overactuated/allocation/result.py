@@ -10,6 +10,8 @@ import numpy as np
 #: Relative tolerance (to the limit range, plus an absolute floor) within which an
 #: actuator counts as sitting on a limit in :attr:`AllocationResult.saturation`.
 SATURATION_TOL = 1e-9
+_new = object.__new__
+_setattr = object.__setattr__
 
 
 @dataclass(frozen=True)
@@ -25,8 +27,9 @@ class AllocationResult:
         ``"saturated"`` when the limits do not allow it (v outside the attainable set,
         or with a component along an axis no actuator reaches).
     iterations : int
-        Solver iterations (active-set changes for DAQP, interior-point iterations for
-        the CVXPY reference, 0 for closed-form allocators).
+        Solver iterations (active-set changes for DAQP, so 0 when the real-time path
+        answered on the working set kept from the previous call; interior-point
+        iterations for the CVXPY reference; 0 for closed-form allocators).
     solver : str
         What produced ``u`` (e.g. ``"daqp"``, ``"cvxpy-clarabel"``, ``"pinv-clip"``).
     achieved, unallocated, saturation
@@ -52,9 +55,10 @@ class AllocationResult:
     def build(cls, u, status, iterations, solver, B, v, lower, upper, box_lower, box_upper):
         """Positional constructor for real-time loops (skips the frozen-dataclass ``__init__``,
         which costs several microseconds; the fields are the same)."""
-        obj = object.__new__(cls)
-        obj.__dict__.update(u=u, status=status, iterations=iterations, solver=solver, B=B, v=v,
-                            lower=lower, upper=upper, box_lower=box_lower, box_upper=box_upper)
+        obj = _new(cls)
+        _setattr(obj, "__dict__", {"u": u, "status": status, "iterations": iterations, "solver": solver,
+                                   "B": B, "v": v, "lower": lower, "upper": upper,
+                                   "box_lower": box_lower, "box_upper": box_upper})
         return obj
 
     @cached_property
@@ -102,3 +106,12 @@ def make_result(u, status, iterations, solver, B, v, lower, upper, box_lower=Non
 def status_of(B, u, v) -> str:
     """``"exact"`` when ``B u`` meets ``v`` to :func:`exact_tolerance`, else ``"saturated"``."""
     return "exact" if np.max(np.abs(B @ u - v), initial=0.0) <= exact_tolerance(v) else "saturated"
+
+
+def build_result(u, status, iterations, solver, B, v, lower, upper, box_lower, box_upper):
+    """:meth:`AllocationResult.build` as a plain function (one attribute lookup less per call)."""
+    obj = _new(AllocationResult)
+    _setattr(obj, "__dict__", {"u": u, "status": status, "iterations": iterations, "solver": solver,
+                               "B": B, "v": v, "lower": lower, "upper": upper,
+                               "box_lower": box_lower, "box_upper": box_upper})
+    return obj
