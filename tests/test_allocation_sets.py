@@ -221,3 +221,27 @@ def test_simulate_histories():
     assert sim.exact.dtype == bool and sim.seconds.shape == (t.size,)
     with pytest.raises(InputError, match="dt"):
         simulate(alloc, V, -1.0)
+
+
+def test_call_time_limits_are_validated_and_rate_box_matches_constrained():
+    import pytest
+
+    from overactuated.allocation import Constrained, Direct, admire
+    from overactuated.allocation.baselines import PinvClip
+    from overactuated.allocation.checks import rate_box
+    from overactuated.errors import BoundsError
+
+    m = admire()
+    v = np.array([0.1, 0.1, 0.1])
+    for alloc in (Direct(m.B, m.lower, m.upper), PinvClip(m.B, m.lower, m.upper)):
+        for lo, hi, msg in ((m.upper, m.lower, "must not exceed"), (np.full(4, np.nan), m.upper, "finite"),
+                            (m.lower[:3], m.upper, "4 entries")):
+            with pytest.raises(BoundsError, match=msg):
+                alloc(v, lo, hi)
+    step = m.rate_limit * m.dt
+    c = Constrained(m.B, m.lower, m.upper, rate_limit=m.rate_limit, dt=m.dt)
+    u_prev = np.array([0.4, -0.5, 0.5, 0.0])
+    for a, b in zip(rate_box(m.lower, m.upper, step, u_prev), c.limits(u_prev)):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(BoundsError, match="u_prev must be within"):
+        rate_box(m.lower, m.upper, step, np.array([2.0, 0, 0, 0]))

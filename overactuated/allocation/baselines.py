@@ -67,8 +67,11 @@ class PinvClip:
         vl = v.tolist()
         if not math.isfinite(sum(vl)):
             v = checks.demand(v, self.B.shape[0])
-        lo = self.lower if lower is None else lower
-        hi = self.upper if upper is None else upper
+        if lower is None and upper is None:
+            lo, hi = self.lower, self.upper
+        else:  # a per-call (e.g. rate-limited) box is validated like the stored one
+            lo, hi = checks.limits(self.lower if lower is None else lower,
+                                   self.upper if upper is None else upper, self.B.shape[1])
         u = self.P.dot(v)
         np.maximum(u, lo, out=u)
         np.minimum(u, hi, out=u)

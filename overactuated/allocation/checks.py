@@ -63,3 +63,32 @@ def demand(v, n: int, name: str = "v") -> np.ndarray:
 def demands(V, n: int, name: str = "demands") -> np.ndarray:
     """Validate a batch of demands (N, n)."""
     return as_matrix(name, V, cols=n)
+
+
+def rate_box(lower: np.ndarray, upper: np.ndarray, step, u_prev, fixed=None
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Position limits intersected with the rate limits from ``u_prev``.
+
+    ``[max(lower, u_prev - step), min(upper, u_prev + step)]`` with ``step = rate_limit * dt``;
+    actuators in the mask ``fixed`` (failed) keep their position limits. ``lower`` and
+    ``upper`` must already be validated (:func:`limits`).
+
+    Raises
+    ------
+    BoundsError
+        If ``u_prev`` lies further than ``step`` outside the position limits (empty box).
+    """
+    if step is None or u_prev is None:
+        return lower, upper
+    up = demand(u_prev, lower.size, "u_prev")
+    lo = np.maximum(lower, up - step)
+    hi = np.minimum(upper, up + step)
+    if fixed is not None:
+        lo[fixed] = lower[fixed]
+        hi[fixed] = upper[fixed]
+    if np.any(lo > hi):
+        i = int(np.flatnonzero(lo > hi)[0])
+        raise BoundsError(
+            f"u_prev must be within rate_limit * dt of the position limits; actuator {i} has "
+            f"u_prev = {up[i]:.6g} outside [{lower[i] - step[i]:.6g}, {upper[i] + step[i]:.6g}]")
+    return lo, hi

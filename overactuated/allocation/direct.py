@@ -58,8 +58,11 @@ class Direct:
         B = self.B
         n, m = B.shape
         v = checks.demand(v, n)
-        lo = self.lower if lower is None else np.asarray(lower, float)
-        hi = self.upper if upper is None else np.asarray(upper, float)
+        if lower is None and upper is None:
+            lo, hi = self.lower, self.upper
+        else:
+            lo, hi = checks.limits(self.lower if lower is None else lower,
+                                   self.upper if upper is None else upper, m)
         zero_inside = bool(np.all(lo <= 0) and np.all(hi >= 0))
         bounds = list(zip(lo, hi))
         if not np.any(v):

@@ -27,6 +27,7 @@ from ..allocation import (
     simulate,
 )
 from ..allocation.baselines import PinvClip
+from ..allocation.checks import rate_box
 from ..allocation.models import admire
 from .registry import StudyContext, StudyResult, study
 
@@ -46,12 +47,7 @@ def _boxed(model, fn):
     step = model.rate_limit * model.dt
 
     def alloc(v, u_prev):
-        if u_prev is None:
-            lo, hi = model.lower, model.upper
-        else:
-            lo = np.maximum(model.lower, u_prev - step)
-            hi = np.minimum(model.upper, u_prev + step)
-        return fn(v, lo, hi)
+        return fn(v, *rate_box(model.lower, model.upper, step, u_prev))
 
     return alloc
 
