@@ -135,9 +135,9 @@ def test_cvxpy_reference_path_agrees():
         wref = wls_reference(B, v, lo, hi, gamma=1e6)
         wres = Constrained(B, lo, hi, method="wls", solver="cvxpy")(v)
         worst_wls = max(worst_wls, np.max(np.abs(wres.u - wref)))
-    # interior-point accuracy (the fast path is checked at 1e-8 against brute force)
-    assert worst_sls <= 1e-4
-    assert worst_wls <= 1e-5
+    # the reference answer is KKT-refined after Clarabel: exact like the fast path
+    assert worst_sls <= 1e-8
+    assert worst_wls <= 1e-8
 
 
 def test_rate_limits_over_a_trajectory():
@@ -290,7 +290,7 @@ def test_fallback_to_reference_when_fast_path_fails(monkeypatch):
     res = alloc(v)
     assert res.solver == "daqp->cvxpy"
     assert np.all(res.u >= ADMIRE_LO) and np.all(res.u <= ADMIRE_HI)
-    assert np.max(np.abs(res.u - sls_reference(ADMIRE_B, v, ADMIRE_LO, ADMIRE_HI))) <= 1e-5
+    assert np.max(np.abs(res.u - sls_reference(ADMIRE_B, v, ADMIRE_LO, ADMIRE_HI))) <= 1e-8
     # an unattainable demand: the reference's active set is certified and solved exactly
     v = np.array([3.0, 1.0, -0.5])
     res = alloc(v)
@@ -314,10 +314,10 @@ def test_answer_outside_limits_is_never_returned(monkeypatch):
     assert np.all(res.u <= ADMIRE_HI) and np.all(res.u >= ADMIRE_LO)
 
 
-@pytest.mark.parametrize("excess, tol", [(1e-9, 1e-5), (1e-7, 1e-8), (1e-4, 1e-8)])
+@pytest.mark.parametrize("excess, tol", [(1e-9, 1e-8), (1e-7, 1e-8), (1e-4, 1e-8)])
 def test_demands_just_outside_the_attainable_set(excess, tol):
     # Within 1e-9 (relative) of the boundary the fast path cannot always certify its
-    # active set and falls back to the CVXPY reference, which is accurate to ~1e-6 there.
+    # active set and falls back to the CVXPY reference (KKT-refined, exact there too).
     from overactuated.allocation import attainable_set
 
     A = attainable_set(ADMIRE_B, ADMIRE_LO, ADMIRE_HI)

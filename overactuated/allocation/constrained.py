@@ -22,11 +22,17 @@ Failed actuators (``lower == upper``, or ``failed`` mask) are held exactly.
 
 Solvers: ``"daqp"`` (default, :mod:`overactuated.allocation.fast`) and
 ``"cvxpy"`` (the Clarabel reference, :mod:`overactuated.allocation.reference`).
+Every reference answer (``solver="cvxpy"`` and the fallback alike, SLS with or
+without priorities, and WLS) is refined exactly on the active set it shows and
+certified by the KKT conditions (:func:`~overactuated.allocation.reference.refine`),
+and ``status`` is computed from that final ``u`` (should the certificate fail,
+the clipped interior-point answer is returned with ``solver`` ending in
+``"-unrefined"``).
 Every answer is clipped to the limits and verified; if the fast path cannot
 certify its answer, or clipping would move ``u`` by more than ``1e-7`` (relative
 to the limit range), the call falls back to the reference (``solver`` then reads
-``"daqp->cvxpy"``, or ``"daqp->cvxpy+polish"`` when the active set of the reference
-answer could be certified and solved exactly); if the reference fails too,
+``"daqp->cvxpy"``, or ``"daqp->cvxpy+polish"`` when the fast path's own single-level
+polish certified the reference's active set); if the reference fails too,
 :class:`~overactuated.errors.SolverError`. In practice the fallback is reached for
 demands within about 1e-9 (relative) of the attainable set's boundary.
 """
@@ -244,16 +250,23 @@ class Constrained:
             if u is None:
                 solver = "daqp->cvxpy"
         if u is None:
-            u, iters, _ = self.reference.solve(v, lo, hi)
+            # The reference answer is KKT-refined (exact) when ``refined``; the status
+            # below is computed from this final u.
+            u, iters, refined = self.reference.solve(v, lo, hi)
             uc = np.minimum(np.maximum(u, lo), hi)
             if not np.all(np.isfinite(u)) or (np.abs(uc - u) > self._clip_tol).any():
                 raise SolverError("the CVXPY reference returned u outside the limits")
             u = uc
             exact = None
-            solver = "daqp->cvxpy" if solver == "daqp->cvxpy" else "cvxpy-clarabel"
-            if solver == "daqp->cvxpy" and isinstance(self._fast, DaqpSLS) and self._fast.single:
-                # Interior-point answers carry ~1e-6 errors; make them exact when the active set
-                # they show can be certified.
+            unclipped = False
+            fallback = solver == "daqp->cvxpy"
+            solver = "daqp->cvxpy" if fallback else "cvxpy-clarabel"
+            if not refined:
+                # never seen in the tests; the interior-point answer (~1e-8) is flagged, not hidden
+                solver += "-unrefined"
+            if fallback and isinstance(self._fast, DaqpSLS) and self._fast.single:
+                # The fast path's own active-set polish (single level) where it certifies;
+                # otherwise the reference's refinement stands.
                 try:
                     up = self._fast.polish(u, v, lo, hi)
                     uc = np.minimum(np.maximum(up, lo), hi)
