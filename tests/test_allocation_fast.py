@@ -150,3 +150,20 @@ def test_nonfinite_demand_after_warm_calls():
     res = alloc(np.array([1e10, 1e10, 0.0]))
     assert res.status == "saturated"
     assert np.all(res.u >= m.lower) and np.all(res.u <= m.upper)
+
+
+def test_saturated_fixed_set_needs_the_first_stage_kkt_signs():
+    # Regression: the epsilon-weighted stage can suggest a fixed set whose effort stage
+    # matches the epsilon objective to O(eps) but is not the level minimiser (u was off by
+    # 1.7e-3 here). The gradient-sign certificate rejects it; the answer is the SLS optimum.
+    from overactuated.allocation import random_model
+
+    rm = random_model(6, 16, 1)
+    v = np.array([-0.8645845602913954, -0.280661803030197, 5.667952312650613,
+                  0.8256515919667364, -6.09582490112218, 0.6744086247130238])
+    fast = Constrained(rm.B, rm.lower, rm.upper)
+    ref = Constrained(rm.B, rm.lower, rm.upper, solver="cvxpy")
+    u_ref = ref(v).u
+    res = fast(v)
+    assert np.max(np.abs(res.u - u_ref)) <= 1e-8
+    assert np.all(res.u >= rm.lower) and np.all(res.u <= rm.upper)

@@ -655,6 +655,17 @@ class DaqpSLS:
         # wrongly fixed actuator raises the objective by far more than that.
         if eq @ eq > 1e-20 * (1.0 + rhs @ rhs) or float(res @ res) > obj_e + 1e-13 * (1.0 + d @ d):
             raise SolveFailed("saturated-stage certificate failed")
+        # First-stage KKT on the fixed set: the level gradient must push each fixed actuator
+        # strictly onto its bound (g >= 0 at a lower, <= 0 at an upper bound). The equality
+        # rows already make it zero on the others, so x then minimises the level exactly and
+        # the fixed set is the one every minimiser shares. Comparing objectives with the
+        # epsilon solution alone is not enough: that solution is itself O(eps) suboptimal.
+        g = C.T @ res
+        g_fix = g[strict]
+        outward = np.where(val[strict] == hi[strict], -g_fix, g_fix)
+        gscale = float(np.abs(C).max()) * float(np.sqrt(res @ res)) * m
+        if outward.min() <= 1e-10 * gscale:
+            raise SolveFailed("a fixed actuator's level gradient does not push it onto its bound")
         self._last_key = (strict.tobytes(), (strict & (val == hi) & (hi > lo)).tobytes())
         return x, info["iterations"]
 
