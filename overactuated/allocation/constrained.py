@@ -187,20 +187,7 @@ class Constrained:
 
     def limits(self, u_prev=None) -> tuple[np.ndarray, np.ndarray]:
         """The box of one call: position limits intersected with the rate limits from ``u_prev``."""
-        if self.step is None or u_prev is None:
-            return self.lower, self.upper
-        up = checks.demand(u_prev, self.B.shape[1], "u_prev")
-        lo = np.maximum(self.lower, up - self.step)
-        hi = np.minimum(self.upper, up + self.step)
-        lo[self.fixed] = self.lower[self.fixed]
-        hi[self.fixed] = self.upper[self.fixed]
-        if np.any(lo > hi):
-            i = int(np.flatnonzero(lo > hi)[0])
-            raise BoundsError(
-                f"u_prev must be within rate_limit * dt of the position limits; actuator {i} has "
-                f"u_prev = {up[i]:.6g} outside [{self.lower[i] - self.step[i]:.6g}, "
-                f"{self.upper[i] + self.step[i]:.6g}]")
-        return lo, hi
+        return checks.rate_box(self.lower, self.upper, self.step, u_prev, self.fixed)
 
     def __call__(self, v, u_prev=None) -> AllocationResult:
         """Allocate the demand ``v`` (n,), with rate limits from ``u_prev`` (m,) if given."""
