@@ -146,6 +146,14 @@ def main():
         if m == n:
             print(f"  n={n} m=n: place_poles YT ||K|| / ours = {rows['YT'][2] / o[2]:.2f} (goal >= 5), "
                   f"kappa - 1 = {o[1] - 1:.1e}")
+            if n <= 10 and not args.no_certify:
+                # Where the ratio falls short, is it the optimiser or the system? The convex
+                # lower bound over all orthonormal targets answers that.
+                rng = np.random.default_rng(args.seed)
+                A, B = rng.standard_normal((n, n)), rng.standard_normal((n, m))
+                lb = gain_lower_bound(A, B, -np.arange(1.0, n + 1)).value
+                print(f"    same system: ours / gain_lower_bound = {o[2] / lb:.9f} "
+                      "(1 = no orthonormal target has a smaller gain)")
         if m == (3 * n) // 2:
             print(f"  n={n} m=1.5n: place_poles YT ||K|| / ours = {rows['YT'][2] / o[2]:.2f} (goal >= 1.5), "
                   f"kappa - 1 = {o[1] - 1:.1e}")
