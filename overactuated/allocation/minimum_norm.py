@@ -19,11 +19,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import RankError
-from ..linalg import check_weight, weighted_pinv
+from ..linalg import RANK_RTOL, check_weight, weighted_pinv
 from . import checks
 
 
-def truncated_pinv(B: np.ndarray, weight=None, *, rtol: float = 1e-6):
+def truncated_pinv(B: np.ndarray, weight=None, *, rtol: float = RANK_RTOL):
     """Weighted pseudo-inverse with singular directions below ``rtol`` dropped.
 
     Parameters
@@ -93,7 +93,7 @@ class MinimumNorm:
     :class:`~overactuated.allocation.Constrained`).
     """
 
-    def __init__(self, B, weight=None, *, rtol: float = 1e-6):
+    def __init__(self, B, weight=None, *, rtol: float = RANK_RTOL):
         self.B = checks.effectiveness(B)
         self.matrix, self.rank, self.unreachable = truncated_pinv(self.B, weight, rtol=rtol)
         self._Pt = np.ascontiguousarray(self.matrix.T)
