@@ -67,6 +67,24 @@ def _reject_complex(name: str, value, dtype):
     return value
 
 
+def as_scalar(name: str, value, *, strict: bool = True) -> float:
+    """Return ``value`` as a finite real number that is > 0 (``strict``) or >= 0.
+
+    Raises
+    ------
+    InputError
+        If it is not a real number, not finite, or out of range.
+    """
+    rel = "> 0" if strict else ">= 0"
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a real number {rel}; got {describe(value)}") from exc
+    if not (np.isfinite(v) and (v > 0 if strict else v >= 0)):
+        raise InputError(f"{name} must be finite and {rel}; got {v}")
+    return v
+
+
 def as_vector(name: str, value, *, size: int | None = None, dtype=float) -> np.ndarray:
     """Return ``value`` as a finite 1-D array of the given size."""
     value = _reject_complex(name, value, dtype)

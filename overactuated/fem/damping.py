@@ -17,20 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError, ShapeError, describe
-from ..validation import as_vector
+from ..errors import InputError, ShapeError
+from ..validation import as_scalar, as_vector
 
 FULL_MODAL_LIMIT = 5000
-
-
-def _nonneg(name, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a real number >= 0; got {describe(value)}") from exc
-    if not (np.isfinite(v) and v >= 0):
-        raise InputError(f"{name} must be finite and >= 0; got {v}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -41,8 +31,8 @@ class Rayleigh:
     beta: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "alpha", _nonneg("Rayleigh.alpha", self.alpha))
-        object.__setattr__(self, "beta", _nonneg("Rayleigh.beta", self.beta))
+        object.__setattr__(self, "alpha", as_scalar("Rayleigh.alpha", self.alpha, strict=False))
+        object.__setattr__(self, "beta", as_scalar("Rayleigh.beta", self.beta, strict=False))
 
     def full(self, structure):
         """``alpha M + beta K`` (sparse, like the structure's matrices)."""

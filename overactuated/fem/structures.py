@@ -17,7 +17,7 @@ import scipy.sparse as sp
 
 from ..errors import InputError, ShapeError, describe
 from ..systems import MechanicalSystem
-from ..validation import as_vector
+from ..validation import as_scalar, as_vector
 from . import elements
 from .actuators import ACTUATOR_TYPES
 from .damping import ModalDamping, Rayleigh
@@ -29,16 +29,6 @@ SPARSE_SYSTEM_LIMIT = 200
 DENSE_INFLUENCE_LIMIT = 2_000_000
 
 
-def _positive_scalar(name, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a positive number; got {describe(value)}") from exc
-    if not (np.isfinite(v) and v > 0):
-        raise InputError(f"{name} must be finite and > 0; got {v}")
-    return v
-
-
 def _count(name, value) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise InputError(f"{name} must be a positive integer; got {describe(value)}")
@@ -48,7 +38,7 @@ def _count(name, value) -> int:
 def _property(name, value, n_elements) -> np.ndarray:
     arr = np.asarray(value, dtype=float) if np.ndim(value) else None
     if arr is None:
-        v = np.full(n_elements, _positive_scalar(name, value))
+        v = np.full(n_elements, as_scalar(name, value))
         return v
     arr = as_vector(name, value)
     if arr.size != n_elements:
@@ -69,7 +59,7 @@ class _Structure:
     _mass_props: tuple
 
     def _setup(self, length, n_elements, props, bc):
-        self._length = _positive_scalar("length", length)
+        self._length = as_scalar("length", length)
         self._n = _count("n_elements", n_elements)
         self._props = {k: _property(k, v, self._n) for k, v in props.items()}
         for p in self._props.values():
