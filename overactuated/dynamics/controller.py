@@ -71,8 +71,12 @@ class Controller(ABC):
     def law(self, t, x, z, reference: ReferenceSample | None):
         """Symbolic control law: CasADi expressions ``(u, dz)`` of ``t, x, z`` and the reference."""
 
-    def check(self, *, dt: float) -> None:  # noqa: B027 (optional hook, no-op by default)
-        """Raise an :mod:`overactuated.errors` exception if the law cannot run with step ``dt``."""
+    def check(self, *, dt: float, sampled: bool = False) -> None:  # noqa: B027 (optional hook)
+        """Raise an :mod:`overactuated.errors` exception if the law cannot run with step ``dt``.
+
+        ``sampled``: the law runs as a sampled-data controller at ``1 / dt``
+        (:class:`~overactuated.dynamics.Simulator`), its state advanced by forward Euler.
+        """
 
 
 def gain_vector(name: str, value, n: int) -> np.ndarray:

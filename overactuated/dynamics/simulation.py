@@ -10,10 +10,16 @@ inside the RK4 stages: the closed loop is integrated as the continuous-time syst
 is, to fourth order. The plant inputs of the four stages of every step are recorded
 (:attr:`Trajectory.u_stages`), so that a parameter fit can re-integrate the plant on
 exactly the inputs it saw.
+
+``sampled=True`` runs the controller as a digital one instead: the law is evaluated
+once per step at the sample and its input held over the plant's RK4 stages (zero-order
+hold), its internal state advanced by the law's forward-Euler update. A step then
+evaluates the law once instead of four times.
 """
 
 from __future__ import annotations
 
+import threading
 import warnings
 from dataclasses import dataclass, replace
 
@@ -104,10 +110,19 @@ class Simulator:
         Required when ``controller.reference_dof`` is not None.
     jit : bool
         Compile the step with the system C compiler (CasADi's ``shell`` JIT).
+    sampled : bool
+        Sampled-data control (zero-order hold): the law is evaluated once per step, at
+        the sample ``(t_k, x_k + n_k, z_k)``; its ``u_k`` is held over the four RK4 stages
+        of the plant and its state advances by ``z_(k+1) = z_k + dt dz_k`` (the law's
+        forward-Euler form), which is what a digital controller running at ``1 / dt``
+        computes. Default False: the continuous law inside every RK4 stage (the closed
+        loop integrated to fourth order as the continuous system it is).
 
     The step Function is parametric in the plant's parameter vector, so that
-    :meth:`run_batch` runs many plants in one mapped call. A Simulator evaluates through
-    CasADi buffers it owns: use one per thread.
+    :meth:`run_batch` runs many plants in one mapped call; a run with the plant's own
+    parameters (and no measurement noise) uses a step with those values folded in
+    (:meth:`step`). CasADi releases the GIL while it evaluates, and each thread
+    evaluates through its own buffers, so threads may share one Simulator.
 
     Examples
     --------
@@ -122,75 +137,122 @@ class Simulator:
     ((2, 1001, 4), True)
     """
 
-    def __init__(self, plant, controller: Controller, *, dt: float = 1e-3, reference=None, jit: bool = False):
+    def __init__(self, plant, controller: Controller, *, dt: float = 1e-3, reference=None, jit: bool = False,
+                 sampled: bool = False):
         self.dt = as_scalar("dt", dt)
         self.plant = plant
         self.controller = controller
         self.reference = reference
         self.jit = bool(jit)
+        if not isinstance(sampled, (bool, np.bool_)):
+            raise InputError(f"sampled must be True or False; got {describe(sampled)}")
+        self.sampled = bool(sampled)
         _check_pairing(plant, controller, reference)
-        controller.check(dt=self.dt)
+        controller.check(dt=self.dt, sampled=self.sampled)
         self.n_x = 2 * plant.n_dof
         self.n_z = int(controller.state_size)
         self.n_u = plant.n_inputs
         self._law = _law_function(plant, controller, reference)
-        self._step, self._output = self._build_step()
-        self._cache: dict[int, ca.Function] = {}
+        self._steps: dict[tuple, ca.Function] = {}
+        self._cache: dict[tuple, ca.Function] = {}
         self._mapped_cache: dict[tuple, ca.Function] = {}
-        self._buffers: dict[int, tuple] = {}
+        self._local = threading.local()
+        t, w, noise = ca.SX.sym("t"), ca.SX.sym("w", self.n_x + self.n_z), ca.SX.sym("noise", self.n_x)
+        u0, _ = self._law(t, w[:self.n_x] + noise, w[self.n_x:])
+        self._output = ca.Function("output", [w, t, noise], [u0])
 
     # ------------------------------------------------------------------ building
-    def _build_step(self):
+    def step(self, *, parametric: bool = True, noise: bool = True) -> ca.Function:
+        """SX Function ``(w, t, noise, p) -> (w_next, u_stages)``: one step of the closed loop.
+
+        ``parametric=False`` builds it with the plant's own parameter values as constants
+        (CasADi folds them into the expressions: fewer instructions; the ``p`` input is
+        then ignored), ``noise=False`` without measurement noise (the ``noise`` input is
+        ignored, and the plant and the law share the subexpressions of the one state
+        they both read). :meth:`run` and :meth:`run_batch` pick the cheapest variant
+        that their arguments allow; every variant gives the same numbers.
+        """
+        key = (bool(parametric), bool(noise))
+        f = self._steps.get(key)
+        if f is None:
+            f = self._build_step(*key)
+            self._steps[key] = f
+        return f
+
+    @property
+    def _step(self) -> ca.Function:
+        # the general variant (parametric, with noise), as benchmarks and tools call it
+        return self.step()
+
+    def _build_step(self, parametric: bool, noisy: bool) -> ca.Function:
         nx, nz, dt = self.n_x, self.n_z, self.dt
         n_p = self.plant.parameters.size
         w = ca.SX.sym("w", nx + nz)
         t = ca.SX.sym("t")
         noise = ca.SX.sym("noise", nx)
-        p = ca.SX.sym("p", n_p)
+        p_in = ca.SX.sym("p", n_p)
+        p = p_in if parametric else ca.DM(self.plant.parameters)
+        n = noise if noisy else 0
         ode = self.plant.parametric.ode
+        law = self._law
 
-        def rhs(tk, wk):
-            x = wk[:nx]
-            u, dz = self._law(tk, x + noise, wk[nx:])
-            return ca.vertcat(ode(x, u, p), dz), u
+        if self.sampled:
+            # sampled-data control: one law evaluation at the sample, u and dz held
+            x = w[:nx]
+            u, dz = law(t, x + n, w[nx:])
 
-        k1, u1 = rhs(t, w)
-        k2, u2 = rhs(t + dt / 2, w + dt / 2 * k1)
-        k3, u3 = rhs(t + dt / 2, w + dt / 2 * k2)
-        k4, u4 = rhs(t + dt, w + dt * k3)
-        w_next = w + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            def plant_rate(xk):
+                return ode(xk, u, p)
+
+            k1 = plant_rate(x)
+            k2 = plant_rate(x + dt / 2 * k1)
+            k3 = plant_rate(x + dt / 2 * k2)
+            k4 = plant_rate(x + dt * k3)
+            w_next = ca.vertcat(x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), w[nx:] + dt * dz)
+            stages = ca.repmat(u, 4, 1)
+        else:
+            def rhs(tk, wk):
+                x = wk[:nx]
+                u, dz = law(tk, x + n, wk[nx:])
+                return ca.vertcat(ode(x, u, p), dz), u
+
+            k1, u1 = rhs(t, w)
+            k2, u2 = rhs(t + dt / 2, w + dt / 2 * k1)
+            k3, u3 = rhs(t + dt / 2, w + dt / 2 * k2)
+            k4, u4 = rhs(t + dt, w + dt * k3)
+            w_next = w + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            stages = ca.vertcat(u1, u2, u3, u4)
         project = getattr(self.plant.parametric, "project", None)
         if project is not None:
             w_next = ca.vertcat(project(w_next[:nx], p), w_next[nx:])
-        opts = {"cse": True}
+        args = ([w, t, noise, p_in], [w_next, stages], ["w", "t", "noise", "p"], ["w_next", "u_stages"])
         if self.jit:
-            opts.update(jit=True, compiler="shell", jit_options={"flags": ["-O2"]}, jit_cleanup=True)
-        try:
-            step = ca.Function("rk4_step", [w, t, noise, p], [w_next, ca.vertcat(u1, u2, u3, u4)],
-                               ["w", "t", "noise", "p"], ["w_next", "u_stages"], opts)
-        except RuntimeError as exc:
-            if not self.jit:
-                raise
-            warnings.warn(f"jit=True: compiling failed ({str(exc).splitlines()[-1]}); running interpreted",
-                          RuntimeWarning, stacklevel=3)
-            self.jit = False
-            opts = {"cse": True}
-            step = ca.Function("rk4_step", [w, t, noise, p], [w_next, ca.vertcat(u1, u2, u3, u4)],
-                               ["w", "t", "noise", "p"], ["w_next", "u_stages"], opts)
-        u0, _ = self._law(t, w[:nx] + noise, w[nx:])
-        output = ca.Function("output", [w, t, noise], [u0])
-        return step, output
+            try:
+                return ca.Function("rk4_step", *args, {"cse": True, "jit": True, "compiler": "shell",
+                                                       "jit_options": {"flags": ["-O2"]}, "jit_cleanup": True})
+            except RuntimeError as exc:
+                warnings.warn(f"jit=True: compiling failed ({str(exc).splitlines()[-1]}); running interpreted",
+                              RuntimeWarning, stacklevel=4)
+                self.jit = False
+        return ca.Function("rk4_step", *args, {"cse": True})
 
-    def function(self, steps: int) -> ca.Function:
+    def _variant(self, parameters, noisy: bool) -> tuple[bool, bool]:
+        """``(parametric, noise)`` of the cheapest step for these run arguments."""
+        own = parameters is None or np.array_equal(parameters, self.plant.parameters)
+        return (not own, bool(noisy))
+
+    def function(self, steps: int, *, parametric: bool = True, noise: bool = True) -> ca.Function:
         """MX Function ``(w0, t, noise, p) -> (W, U)`` running ``steps`` RK4 steps in one call.
 
         ``t`` is ``1 x steps`` (the step start times), ``noise`` is ``n_x x steps``,
         ``W`` holds the states after each step (``(n_x + n_z) x steps``) and ``U`` the
-        stage inputs (``4 m x steps``).
+        stage inputs (``4 m x steps``). ``parametric`` and ``noise`` select the step
+        variant (:meth:`step`).
         """
-        f = self._cache.get(steps)
+        key = (steps, bool(parametric), bool(noise))
+        f = self._cache.get(key)
         if f is None:
-            acc = self._step.mapaccum("rk4_window", steps)
+            acc = self.step(parametric=parametric, noise=noise).mapaccum("rk4_window", steps)
             w0 = ca.MX.sym("w0", self.n_x + self.n_z)
             tt = ca.MX.sym("t", 1, steps)
             nn = ca.MX.sym("noise", self.n_x, steps)
@@ -198,17 +260,22 @@ class Simulator:
             W, U = acc(w0, tt, nn, pp)
             f = ca.Function(f"simulate_{steps}", [w0, tt, nn, pp], [W, U], ["w0", "t", "noise", "p"],
                             ["W", "U"])
-            self._cache[steps] = f
+            self._cache[key] = f
         return f
 
     # ------------------------------------------------------------------- running
     def _buffer(self, f: ca.Function):
         """CasADi's zero-copy evaluation buffer of ``f`` (numpy arrays in and out, no DM copies)."""
+        # CasADi releases the GIL while it evaluates, so threads may share a Simulator:
+        # each thread gets its own buffers (a buffer is one evaluation's memory)
+        buffers = getattr(self._local, "buffers", None)
+        if buffers is None:
+            buffers = self._local.buffers = {}
         key = id(f)
-        entry = self._buffers.get(key)
+        entry = buffers.get(key)
         if entry is None:
             entry = (f, *f.buffer())
-            self._buffers[key] = entry
+            buffers[key] = entry
         return entry[1], entry[2]
 
     def _call(self, f: ca.Function, inputs, outputs):
@@ -241,7 +308,9 @@ class Simulator:
             "parameters", parameters, size=self.plant.parameters.size, allow_empty=True))
         steps = as_integer("steps", steps, minimum=1)
         self._check_size(steps, 1)
+        noisy = noise is not None
         noise = np.ascontiguousarray(self._noise(noise, steps))
+        parametric, noisy = self._variant(None if parameters is None else p, noisy)
         window = steps if window is None else as_integer("window", window, minimum=1)
         t = t0 + self.dt * np.arange(steps + 1)
         W = np.empty((steps + 1, self.n_x + self.n_z))
@@ -251,7 +320,8 @@ class Simulator:
         last = steps
         for k0 in range(0, steps, window):
             k1 = min(k0 + window, steps)
-            self._call(self.function(k1 - k0), (W[k0], t[k0:k1], noise[k0:k1], p),
+            self._call(self.function(k1 - k0, parametric=parametric, noise=noisy),
+                       (W[k0], t[k0:k1], noise[k0:k1], p),
                        (W[k0 + 1:k1 + 1], U[k0:k1]))
             bad = ~(np.isfinite(W[k0 + 1:k1 + 1]).all(axis=1) & np.isfinite(U[k0:k1]).all(axis=(1, 2)))
             if bad.any():
@@ -299,6 +369,7 @@ class Simulator:
         else:
             Z0 = as_matrix("z0", z0, rows=B, cols=self.n_z, allow_empty=True)
         window = steps if window is None else as_integer("window", window, minimum=1)
+        parametric = parameters is not None and not np.all(P == self.plant.parameters)
         t = t0 + self.dt * np.arange(steps + 1)
         nw, nx = self.n_x + self.n_z, self.n_x
         # run-major storage: the mapped call writes run b's window as one contiguous block
@@ -313,18 +384,19 @@ class Simulator:
             k = k1 - k0
             Wk = np.empty((B, k, nw))
             Uk = np.empty((B, k, 4 * self.n_u))
-            self._call(self._mapped(k, B), (w, np.tile(t[k0:k1], B), np.zeros((B * k, nx)), P), (Wk, Uk))
+            self._call(self._mapped(k, B, parametric), (w, np.tile(t[k0:k1], B), np.zeros((B * k, nx)), P),
+                       (Wk, Uk))
             X[:, k0 + 1:k1 + 1] = Wk[:, :, :nx]
             if keep_z:
                 Z[:, k0 + 1:k1 + 1] = Wk[:, :, nx:]
             w = np.ascontiguousarray(Wk[:, -1])
         return t, X, (Z if keep_z else w[:, nx:].copy())
 
-    def _mapped(self, steps: int, runs: int) -> ca.Function:
-        key = (steps, runs)
+    def _mapped(self, steps: int, runs: int, parametric: bool) -> ca.Function:
+        key = (steps, runs, parametric)
         f = self._mapped_cache.get(key)
         if f is None:
-            f = self.function(steps).map(runs)
+            f = self.function(steps, parametric=parametric, noise=False).map(runs)
             self._mapped_cache[key] = f
         return f
 
@@ -346,7 +418,8 @@ class Simulator:
 
 
 def simulate(plant, controller: Controller, x0, t_final: float, *, dt: float = 1e-3, reference=None,
-             noise=None, z0=None, jit: bool = False, window: float | None = None) -> Trajectory:
+             noise=None, z0=None, jit: bool = False, window: float | None = None,
+             sampled: bool = False) -> Trajectory:
     """Simulate a plant under a controller from ``t = 0`` to ``t_final``.
 
     Parameters
@@ -370,6 +443,9 @@ def simulate(plant, controller: Controller, x0, t_final: float, *, dt: float = 1
         Compile the step with the system compiler (every result holds without it).
     window : float, optional
         Seconds per CasADi call (a positive multiple of ``dt``; default the whole run).
+    sampled : bool
+        Sampled-data control at ``1 / dt`` (zero-order hold; :class:`Simulator`) instead
+        of the continuous law in every RK4 stage.
 
     Returns
     -------
@@ -388,7 +464,7 @@ def simulate(plant, controller: Controller, x0, t_final: float, *, dt: float = 1
     dt = as_scalar("dt", dt)
     steps = steps_of("t_final", t_final, dt)
     win = None if window is None else steps_of("window", window, dt)
-    sim = Simulator(plant, controller, dt=dt, reference=reference, jit=jit)
+    sim = Simulator(plant, controller, dt=dt, reference=reference, jit=jit, sampled=sampled)
     return sim.run(x0, steps, z0=z0, noise=noise, window=win)
 
 

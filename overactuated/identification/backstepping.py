@@ -227,12 +227,30 @@ class AdaptiveBackstepping(Controller):
             V += np.sum((est.B - model.B) ** 2, axis=(1, 2)) / (2 * g2)
         return V
 
-    def check(self, *, dt):
+    def check(self, *, dt, sampled=False):
         checks = [("rate_bound", r) for r in self.rate_bound] + [("estimator_pole", self.estimator_pole)]
         for name, rate in checks:
             if np.isfinite(rate) and rate * dt > 2.5:
                 raise InputError(f"dt must resolve {name} = {rate:g} 1/s: {name} * dt must be <= 2.5 "
                                  f"(RK4 stability); got dt = {dt:g}")
+        if sampled:
+            # Forward Euler of the identifier loop eps' = -a eps + theta~ phi, theta~' = -gamma eps phi
+            # (natural frequency^2 omega^2 = gamma |phi|^2 / m^2, damping 2 zeta omega = a) is stable
+            # only for dt <= a / omega^2; the d group has phi = 1, the others are capped by rate_bound.
+            a = self.estimator_pole
+            g1, g2, g3 = self.gamma
+            wA, wB, wd = self.rate_bound
+            loops = [("d (gamma[2], rate_bound[2])", min(g3, wd ** 2))]
+            if g1 > 0:
+                loops.append(("A (rate_bound[0])", wA ** 2))
+            if self.learn_input_matrix:
+                loops.append(("B2 (rate_bound[1])", wB ** 2))
+            for name, w2 in loops:
+                if w2 * dt > a:
+                    raise InputError(f"dt must be <= estimator_pole / omega^2 = {a / w2:.3g} s with sampled=True "
+                                     f"(forward Euler of the identifier loop of {name}, omega^2 = {w2:.3g}); "
+                                     f"got dt = {dt:g}: run the identifier as a continuous law "
+                                     f"(sampled=False) or at a higher rate")
 
     # ----------------------------------------------------------------- law
     def _alpha_function(self) -> ca.Function:
