@@ -91,11 +91,6 @@ def _eperp(a):
     return ca.vertcat(-ca.sin(a), ca.cos(a))
 
 
-def _inv2(A):
-    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-    return ca.blockcat([[A[1, 1], -A[0, 1]], [-A[1, 0], A[0, 0]]]) / det
-
-
 class _Parts:
     """The symbolic pieces of the model shared by dynamics, constraints and projection."""
 
@@ -129,13 +124,18 @@ class _Parts:
         self.c_L = -P["l1"] * w1 ** 2 * _e(t1) - P["l2"] * w2 ** 2 * _e(t2) - half * w3 ** 2 * _e(t3)
         self.c_R = -P["l6"] * w6 ** 2 * _e(t6) - P["l5"] * w5 ** 2 * _e(t5) + half * w3 ** 2 * _e(t3)
         # masses: uniform-link arms in absolute angles, payload block diag(I3, m3, m3) + error
-        self.M_L = self._arm_mass(P["m1"], P["m2"], P["I1"], P["I2"], P["lc1"], P["lc2"], P["l1"], t2 - t1)
-        self.M_R = self._arm_mass(P["m6"], P["m5"], P["I6"], P["I5"], P["lc6"], P["lc5"], P["l6"], t5 - t6)
+        # cos and sin of the elbow angles (theta2 - theta1, theta5 - theta6) from those of the
+        # link angles: products instead of four more trigonometric calls per evaluation
+        (c1, s1), (c2, s2), (c6, s6), (c5, s5) = ((ca.cos(a), ca.sin(a)) for a in (t1, t2, t6, t5))
+        relL = (c1 * c2 + s1 * s2, c1 * s2 - s1 * c2)
+        relR = (c6 * c5 + s6 * s5, c6 * s5 - s6 * c5)
+        self.M_L = self._arm_mass(P["m1"], P["m2"], P["I1"], P["I2"], P["lc1"], P["lc2"], P["l1"], relL[0])
+        self.M_R = self._arm_mass(P["m6"], P["m5"], P["I6"], P["I5"], P["lc6"], P["lc5"], P["l6"], relR[0])
         self.M_p = _payload_mass(P)
         g = P["g"]
         cL = P["m2"] * P["l1"] * P["lc2"]
         cR = P["m5"] * P["l6"] * P["lc5"]
-        sL, sR = ca.sin(t2 - t1), ca.sin(t5 - t6)
+        sL, sR = relL[1], relR[1]
         self.h_L = ca.vertcat(-cL * sL * w2 ** 2 + g * (P["m1"] * P["lc1"] + P["m2"] * P["l1"]) * ca.cos(t1),
                               cL * sL * w1 ** 2 + g * P["m2"] * P["lc2"] * ca.cos(t2))
         self.h_R = ca.vertcat(-cR * sR * w5 ** 2 + g * (P["m6"] * P["lc6"] + P["m5"] * P["l6"]) * ca.cos(t6),
@@ -147,7 +147,11 @@ class _Parts:
                               + P["m5"] * P["lc5"] * ca.sin(t5) + P["m3"] * q[6])
         self.gamma = ca.vertcat(*[P[f"gamma_{i}"] for i in range(7)])
         # reduced form (module notes of constrained.py)
-        self.iJ_L, self.iJ_R = _inv2(self.J_L), _inv2(self.J_R)
+        # J_arm = [l_a e_perp(theta_a), l_b e_perp(theta_b)] has det l_a l_b sin(theta_b - theta_a)
+        self.iJ_L = ca.blockcat([[P["l2"] * c2, P["l2"] * s2], [-P["l1"] * c1, -P["l1"] * s1]]) / (
+            P["l1"] * P["l2"] * sL)
+        self.iJ_R = ca.blockcat([[P["l5"] * c5, P["l5"] * s5], [-P["l6"] * c6, -P["l6"] * s6]]) / (
+            P["l6"] * P["l5"] * sR)
         self.S_L = -ca.mtimes(self.iJ_L, self.J_pL)
         self.S_R = -ca.mtimes(self.iJ_R, self.J_pR)
         self.k_L = -ca.mtimes(self.iJ_L, self.c_L)
@@ -156,10 +160,10 @@ class _Parts:
                     + self.M_p)
 
     @staticmethod
-    def _arm_mass(ma, mb, Ia, Ib, lca, lcb, la, rel):
+    def _arm_mass(ma, mb, Ia, Ib, lca, lcb, la, cos_rel):
         a = ma * lca ** 2 + Ia + mb * la ** 2
         b = mb * lcb ** 2 + Ib
-        c = mb * la * lcb * ca.cos(rel)
+        c = mb * la * lcb * cos_rel
         return ca.blockcat([[a, c], [c, b]])
 
     @property

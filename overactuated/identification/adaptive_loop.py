@@ -60,7 +60,7 @@ class TrackingResult:
 
 
 def adaptive_tracking(plant, reference, x0, *, t_final=20.0, window=2.0, dt=1e-3, controller=None,
-                      noise=None, error_bound=10.0) -> TrackingResult:
+                      noise=None, error_bound=10.0, sampled=False) -> TrackingResult:
     """Track ``reference`` on ``plant`` in windows (thesis appendix B, Fig. 13-14).
 
     Parameters
@@ -82,6 +82,11 @@ def adaptive_tracking(plant, reference, x0, *, t_final=20.0, window=2.0, dt=1e-3
         Measurement noise on the state the controller sees.
     error_bound : float
         ``|q - q_ref|`` (rad) beyond which the run counts as diverged.
+    sampled : bool
+        Run the controller as a sampled-data one at ``1 / dt``
+        (:class:`~overactuated.dynamics.Simulator`). The default identifier's forward-Euler
+        form needs ``dt <= estimator_pole / gamma[2]`` (0.5 ms with the defaults; checked),
+        so the appendix-B loop runs continuous at 1 kHz.
 
     Returns
     -------
@@ -109,7 +114,7 @@ def adaptive_tracking(plant, reference, x0, *, t_final=20.0, window=2.0, dt=1e-3
     elif isinstance(controller, AdaptiveBackstepping) and abs(controller.window - window) > 1e-9 * window:
         raise InputError(f"window must equal controller.window = {controller.window:g} s; got {window:g}")
     x0 = check_state("x0", x0, 2 * n)
-    sim = Simulator(plant, controller, dt=dt, reference=reference)
+    sim = Simulator(plant, controller, dt=dt, reference=reference, sampled=sampled)
     traj = sim.run(x0, steps, window=window_steps, noise=noise)
     return _summarise(traj, controller, window_steps, error_bound, noise)
 

@@ -70,9 +70,13 @@ class BatchRunner:
     arm_margin : float
         A diverged run whose last finite state has an arm within this angle (rad) of
         stretched or folded counts as singular.
+    sampled : bool
+        Run the law as a sampled-data controller at ``1 / dt``
+        (:func:`~overactuated.tracking.track`).
     """
 
-    def __init__(self, robot, law, reference, *, t_final, dt=1e-3, stride=10, arm_margin=ARM_MARGIN):
+    def __init__(self, robot, law, reference, *, t_final, dt=1e-3, stride=10, arm_margin=ARM_MARGIN,
+                 sampled=False):
         self.robot = payload_robot(robot)
         if not isinstance(law, PayloadTracking) or law.allocator is not None:
             raise InputError("law must be a PayloadTracking with the pseudo-inverse (allocator=None): "
@@ -84,7 +88,7 @@ class BatchRunner:
             raise InputError(f"stride must be a positive integer; got {stride!r}")
         self.stride = int(stride)
         self.arm_margin = as_scalar("arm_margin", arm_margin, strict=False)
-        self.simulator = Simulator(self.robot, law, dt=self.dt, reference=reference)
+        self.simulator = Simulator(self.robot, law, dt=self.dt, reference=reference, sampled=sampled)
         self._inputs = law.evaluator(reference)
         self._mapped_inputs = None
 
@@ -155,11 +159,13 @@ class BatchRunner:
         return BatchSummary(**summary, diverged=diverged, singular=singular, unreachable=unreachable)
 
 
-def track_batch(robot, law, reference, perturbations, *, t_final, dt=1e-3, stride=10) -> BatchSummary:
+def track_batch(robot, law, reference, perturbations, *, t_final, dt=1e-3, stride=10,
+                sampled=False) -> BatchSummary:
     """Run ``law`` on ``robot`` for each :class:`~overactuated.tracking.Perturbation` in one mapped call.
 
     Equivalent to :func:`~overactuated.tracking.track` with ``model=p.model`` and
-    ``perturbation=p`` for every draw ``p`` (tested), summarised per draw.
+    ``perturbation=p`` (and the same ``sampled``) for every draw ``p`` (tested),
+    summarised per draw.
 
     Examples
     --------
@@ -173,4 +179,5 @@ def track_batch(robot, law, reference, perturbations, *, t_final, dt=1e-3, strid
     >>> s.final_error.shape, bool(s.diverged.any())
     ((3, 3), False)
     """
-    return BatchRunner(robot, law, reference, t_final=t_final, dt=dt, stride=stride)(perturbations)
+    return BatchRunner(robot, law, reference, t_final=t_final, dt=dt, stride=stride,
+                       sampled=sampled)(perturbations)

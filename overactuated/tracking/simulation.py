@@ -2,7 +2,9 @@
 
 Pseudo-inverse law: :func:`overactuated.dynamics.simulate`'s machinery (one CasADi RK4
 ``mapaccum`` call, the law inside every RK4 stage, constraint projection after each step).
-Constrained allocation: a sampled-data loop from Python at the control rate ``1 / dt``
+With ``sampled=True`` the same law runs as a sampled-data controller in that one call
+(evaluated once per step, input held over the RK4 stages). Constrained allocation: a
+sampled-data loop from Python at the control rate ``1 / dt``
 (the allocator is a Python object): the demand and ``B_p`` are evaluated at each sample,
 :class:`overactuated.allocation.Constrained` is called with the current ``B = B_p``, and the
 input is held over the RK4 step of the plant (with the same projection); the integral of
@@ -65,7 +67,8 @@ class TrackingResult:
     diverged: bool
 
 
-def track(robot, law, reference, *, t_final, x0=None, perturbation=None, dt=1e-3) -> TrackingResult:
+def track(robot, law, reference, *, t_final, x0=None, perturbation=None, dt=1e-3,
+          sampled=False) -> TrackingResult:
     """Run ``law`` on the true ``robot`` along the payload ``reference``.
 
     Parameters
@@ -85,7 +88,15 @@ def track(robot, law, reference, *, t_final, x0=None, perturbation=None, dt=1e-3
         the arms re-solved on the closed chain) and its ``reference`` error (the law's
         feedforward acceleration). Its model errors act only through ``law.model``.
     dt : float
-        Integration step and, with constrained allocation, the control period (s).
+        Integration step and, with constrained allocation or ``sampled``, the control
+        period (s).
+    sampled : bool
+        Pseudo-inverse law only: run it as a sampled-data controller at ``1 / dt`` (one
+        evaluation per step, the input held over the plant's RK4 stages, the integral
+        of the error advanced by the same hold; :class:`overactuated.dynamics.Simulator`)
+        instead of the continuous law in every RK4 stage. About half the cost per step;
+        with the exact model the error is then of the order of the hold, not of rounding
+        (measured in benchmarks/robot.py). The constrained allocator always runs sampled.
 
     Returns
     -------
@@ -132,7 +143,7 @@ def track(robot, law, reference, *, t_final, x0=None, perturbation=None, dt=1e-3
         z0[-3:] = perturbation.reference      # the model errors come from law.model
     law.check_state(x0, "x0")
     if law.allocator is None:
-        traj = Simulator(robot, law, dt=dt, reference=reference).run(x0, steps, z0=z0)
+        traj = Simulator(robot, law, dt=dt, reference=reference, sampled=sampled).run(x0, steps, z0=z0)
         t, X, U, diverged = traj.t, traj.x, traj.u, traj.diverged
     else:
         t, X, U, diverged = _constrained_loop(robot, law, reference, x0, z0, steps, dt)
