@@ -151,6 +151,21 @@ def speed_row(label, controller, adaptive, repeats, jit):
     x0 = np.zeros(4)
     w0 = np.r_[x0, controller.initial_state(0.0, x0, ref)]
     t_win, tr = median_time(lambda: sim.run(x0, STEPS, window=2000), repeats)
+    # the same 10 windows through the general step (symbolic parameters, noise input): the step
+    # as it was built before Simulator folded the plant's parameters in
+    gen = sim.function(2000, parametric=True, noise=True)
+    W, U = np.empty((2000, w0.size)), np.empty((2000, 4 * sim.n_u))
+
+    def general():
+        w = w0.copy()
+        for k in range(STEPS // 2000):
+            sim._call(gen, (w, DT * np.arange(k * 2000, (k + 1) * 2000), np.zeros((2000, 4)), true.parameters),
+                      (W, U))
+            w = W[-1].copy()
+        return w
+
+    t_gen, w_gen = median_time(general, repeats)
+    assert np.abs(w_gen - np.r_[tr.x[-1], tr.z[-1]]).max() <= 1e-12 * np.abs(w_gen).max()
     t_one, _ = median_time(lambda: sim.run(x0, STEPS), repeats)
     t_jit = float("nan")
     if jit:
@@ -178,7 +193,8 @@ def speed_row(label, controller, adaptive, repeats, jit):
                                               rtol=1e-6, atol=1e-9), max(1, repeats // 3))
     ours_end = np.r_[tr.x[-1], tr.z[-1]]
     scale = np.abs(ours_end).max()
-    return dict(label=label, instructions=sim._step.n_instructions(), t_win=t_win, t_one=t_one, t_jit=t_jit,
+    return dict(label=label, instructions=sim.step(parametric=False, noise=False).n_instructions(),
+                instructions_general=sim.step().n_instructions(), t_gen=t_gen, t_win=t_win, t_one=t_one, t_jit=t_jit,
                 t_cv=t_cv, t_py=t_py, t_sp=t_sp, nfev=sol.nfev,
                 diff_sp=float(np.abs(sol.y[:4, -1] - ours_end[:4]).max() / scale),
                 diff_cv=float(np.abs(cv_end[:4] - ours_end[:4]).max() / scale))
@@ -192,12 +208,13 @@ def speed(repeats, jit):
                 speed_row("PD + gravity", PDGravity(nominal), False, repeats, jit)]
     print("\n## 1. Speed: 20 s at 1 kHz (20,000 RK4 steps), medians, BLAS on one thread")
     print(f"load average at start / end: {load:.2f} / {os.getloadavg()[0]:.2f} (2 cores)\n")
-    print("| loop | SX instructions / step | RK4 mapaccum, 10 calls (s) | 1 call (s) | jit=True (s) | "
-          "cvodes, 1 call (s) | Python loop of steps (s) | scipy RK45 numpy (s) [RHS evals] | "
-          "RK45 / ours | end-state diff RK45, cvodes |")
+    print("| loop | SX instructions / step (general step) | RK4 mapaccum, 10 calls (s) (general step) | "
+          "1 call (s) | jit=True (s) | cvodes, 1 call (s) | Python loop of steps (s) | "
+          "scipy RK45 numpy (s) [RHS evals] | RK45 / ours | end-state diff RK45, cvodes |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['label']} | {r['instructions']} | {r['t_win']:.3f} | {r['t_one']:.3f} | "
+        print(f"| {r['label']} | {r['instructions']} ({r['instructions_general']}) | {r['t_win']:.3f} "
+              f"({r['t_gen']:.3f}) | {r['t_one']:.3f} | "
               f"{r['t_jit']:.3f} | {r['t_cv']:.3f} | {r['t_py']:.2f} | {r['t_sp']:.2f} [{r['nfev']}] | "
               f"{r['t_sp'] / r['t_win']:.0f}x | {r['diff_sp']:.1e}, {r['diff_cv']:.1e} |")
     return rows
@@ -270,9 +287,9 @@ def robustness_and_fit():
     print("On the arm against each window's constant model: max V / V(start) per window "
           + ", ".join(f"{s['max_over_start']:.3g}" for s in stats) + " (it rises: no constant model exists).")
     print("\nfit_parameters on 2 s windows of the recorded adaptive run (5 lumped parameters):\n")
-    print("| data | relative error (max over windows) | relative std. error | s per window (built once) |"
-          " s one-shot fit_parameters (incl. build) |")
-    print("|---|---|---|---|---|")
+    print("| data | relative error (max over windows) | relative std. error | s per window, cold start "
+          "[iterations] | s per window, warm start [iterations] | s one-shot fit_parameters (incl. build) |")
+    print("|---|---|---|---|---|---|")
     with threadpool_limits(1):
         rec = res.trajectory.between(8.0, 10.0)
         t_one, _ = median_time(lambda: fit_parameters(nominal, rec, parameters=nominal.parameter_names,
@@ -280,10 +297,17 @@ def robustness_and_fit():
         for label, added, weights in (("noise-free", None, None),
                                       ("1 mrad on q", np.array([1e-3, 1e-3, 0.0, 0.0]), None),
                                       ("1 mrad on q, 10 mrad/s on q'", study.NOISE, study.NOISE)):
+            cold = study.fit_windows(res, nominal, true, added=added, weights=weights, warm=False)
             rows = study.fit_windows(res, nominal, true, added=added, weights=weights)
+            same = max(np.max(np.abs(np.subtract(a["estimate"], b["estimate"]) / true.parameters))
+                       for a, b in zip(cold, rows))
             print(f"| {label} | {max(r['relative_error'] for r in rows):.2g} | "
                   f"{max(r['max_se_relative'] for r in rows):.2g} | "
-                  f"{np.median([r['seconds'] for r in rows]):.2f} | {t_one:.2f} |")
+                  f"{np.median([r['seconds'] for r in cold]):.2f} "
+                  f"[{np.median([r['iterations'] for r in cold]):.0f}] | "
+                  f"{np.median([r['seconds'] for r in rows]):.2f} "
+                  f"[{np.median([r['iterations'] for r in rows]):.0f}] | {t_one:.2f} |  (warm - cold estimates: "
+                  f"{same:.1e} relative)")
         # single shooting over a whole window (one interval of 2 s) for comparison
         est = ParameterEstimator(nominal, 2000, DT, parameters=nominal.parameter_names, interval=2.0)
         fit = est(rec, nominal.parameters)
@@ -293,15 +317,19 @@ def robustness_and_fit():
 
 def monte_carlo(count):
     print(f"\n## 4. Monte Carlo: {count} plants (payload U(0, 1) kg, initial errors +-20 %), "
-          "Dask, 2 workers\n")
-    payload, mc, seconds = study.monte_carlo(count, T_FINAL, study.CONTROLLERS)
-    print("| controller | wall s | median last RMS (mrad) | 90 % | 99 % | max | failed |")
-    print("|---|---|---|---|---|---|---|")
-    for name, (r, ok) in mc.items():
+          f"Dask's threaded scheduler, 2 threads (CasADi releases the GIL); {os.getloadavg()[0]:.2f} load\n")
+    print("| controller | wall s | CPU s | median last RMS (mrad) | 90 % | 99 % | max | failed |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in study.CONTROLLERS:
+        c0 = time.process_time()
+        _, mc, seconds = study.monte_carlo(count, T_FINAL, (name,))
+        cpu = time.process_time() - c0
+        r, ok = mc[name]
         last = r[:, -1]
         q = np.percentile(last[ok], [50, 90, 99])
-        print(f"| {name} | {seconds[name]:.1f} | {1e3 * q[0]:.3g} | {1e3 * q[1]:.3g} | {1e3 * q[2]:.3g} | "
-              f"{1e3 * last[ok].max():.3g} | {int((~ok).sum())} |")
+        print(f"| {name} | {seconds[name]:.1f} | {cpu:.1f} | {1e3 * q[0]:.3g} | {1e3 * q[1]:.3g} | "
+              f"{1e3 * q[2]:.3g} | {1e3 * last[ok].max():.3g} | {int((~ok).sum())} |")
+    print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
 
 
 def main():

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 
 import numpy as np
@@ -149,11 +150,23 @@ def accuracy(robot, ref, law):
               f"{goal(rel <= 1e-8)}); constraint drift {drift:.1e}")
 
 
+def _timed_mc(config, n, scheduler):
+    """``(summaries, wall s, CPU s)``: CPU of this process and of reaped worker processes."""
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    mc = study.monte_carlo(config, n, scheduler=scheduler)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = sum(getattr(b, f) - getattr(a, f) for a, b in ((r0, r1), (c0, c1)) for f in ("ru_utime", "ru_stime"))
+    return mc, wall, cpu
+
+
 def monte_carlo(n):
     print(f"\n== 3. Table I Monte Carlo, {n} draws, integral action ({load()})")
-    t0 = time.perf_counter()
-    mc = study.monte_carlo((None, "min-gain", True, study.T_FINAL, study.MC_DT), n)
-    secs = time.perf_counter() - t0
+    config = (None, "min-gain", True, study.T_FINAL, study.MC_DT)
+    mc, secs, cpu = _timed_mc(config, n, "auto")
     fe = mc["final_error"]
     failed = mc["diverged"] | mc["singular"] | mc["unreachable"]
     ok = ~failed & (fe[:, 0] <= 0.01) & (fe[:, 1:].max(axis=1) <= 0.01)
@@ -166,19 +179,55 @@ def monte_carlo(n):
     peak = mc["peak_input"].max(axis=1)
     print(f"  peak input: median {np.nanmedian(peak):.1f}, 95 % {np.nanpercentile(peak, 95):.1f}, "
           f"max {np.nanmax(peak):.1f} (N m / N)")
-    print(f"  wall clock {secs:.1f} s on Dask, 2 worker processes (goal <= 30 s: {goal(secs <= 30)}); "
+    print(f"  wall clock {secs:.1f} s on Dask's threaded scheduler, 2 threads (goal <= 30 s: {goal(secs <= 30)}); "
+          f"CPU {cpu:.1f} s; {load()}")
+    # side by side on the same draws: the process scheduler (as before), and the sampled-data law
+    mc_p, secs_p, cpu_p = _timed_mc(config, n, "processes")
+    same = np.array_equal(mc_p["final_error"], mc["final_error"], equal_nan=True)
+    print(f"  process scheduler (2 processes): wall {secs_p:.1f} s, CPU {cpu_p:.1f} s; identical results: {same}")
+    held = (None, "min-gain", True, study.T_FINAL, study.MC_DT, True)
+    mc_h, secs_h, cpu_h = _timed_mc(held, n, "auto")
+    fe_h = mc_h["final_error"]
+    print(f"  sampled-data law (zero-order hold at {study.MC_DT * 1e3:g} ms): wall {secs_h:.1f} s, CPU "
+          f"{cpu_h:.1f} s; final error max {np.nanmax(fe_h[:, 0]):.2e} rad, {np.nanmax(fe_h[:, 1:]):.2e} m; "
+          f"largest change of a final error against the continuous law {np.nanmax(np.abs(fe_h - fe)):.1e}; "
           f"{load()}")
 
 
 def speed(robot, ref, law, repeats):
     print(f"\n== 4. one 5 s maneuver at 1 kHz, pseudo-inverse law, no JIT ({load()})")
-    sim = Simulator(robot, law, dt=DT, reference=ref)
     q, dq = robot.configuration(ref.q0)
     x0 = np.r_[q, dq]
     steps = int(round(T_MANEUVER / DT))
+    w0 = np.r_[x0, law.initial_state(0.0, x0, ref)]
+    cont = Simulator(robot, law, dt=DT, reference=ref)
+    held = Simulator(robot, law, dt=DT, reference=ref, sampled=True)
+    # the step variants side by side, interleaved in one loop so that they share the load:
+    # "general" is the step as it was built before the variants existed (symbolic parameters,
+    # a noise input, the law in all four RK4 stages); run() picks the folded, noise-free one
+    cases = {
+        "continuous law, general step (symbolic parameters, noise input)": (cont, True, True),
+        "continuous law, parameters folded, no noise input (Simulator.run)": (cont, False, False),
+        "sampled-data law (sampled=True, zero-order hold at 1 kHz)": (held, False, False),
+    }
+    args = (w0, DT * np.arange(steps), np.zeros((steps, 2 * robot.n_dof)), robot.parameters)
+    times = {k: [] for k in cases}
+    outs = {}
     with threadpool_limits(1):
-        sim.run(x0, steps)                        # builds the 5000-step mapaccum once
-        t_ca, traj, all_ca = median_time(lambda: sim.run(x0, steps), repeats)
+        for k, (sim, par, noisy) in cases.items():
+            f = sim.function(steps, parametric=par, noise=noisy)
+            W = np.empty((steps, w0.size))
+            U = np.empty((steps, 4 * robot.n_inputs))
+            outs[k] = (f, W, U)
+            sim._call(f, args, (W, U))
+        for _ in range(repeats):
+            for k, (sim, _, _) in cases.items():
+                f, W, U = outs[k]
+                t0 = time.perf_counter()
+                sim._call(f, args, (W, U))
+                times[k].append(time.perf_counter() - t0)
+        t_run, traj, all_ca = median_time(lambda: cont.run(x0, steps), repeats)
+        t_held, traj_held, _ = median_time(lambda: held.run(x0, steps), repeats)
         rhs = numpy_closed_loop(robot, law, ref)
         t_grid = np.linspace(0.0, T_MANEUVER, steps + 1)
         rows = {}
@@ -190,15 +239,26 @@ def speed(robot, ref, law, repeats):
                                                                   t_eval=t_grid, **opts),
                                        1 if "max_step" in opts else max(1, repeats // 3))
             rows[name] = (t_sp, sol)
-    n_instr = sim._step.n_instructions()
-    print(f"CasADi RK4 mapaccum (Simulator.run): median {t_ca * 1e3:.1f} ms of {len(all_ca)} runs "
-          f"(min {min(all_ca) * 1e3:.1f}, max {max(all_ca) * 1e3:.1f}) (goal <= 20 ms: {goal(t_ca <= 0.02)})")
-    print(f"  one RK4 step of plant + law + reference + projection: {n_instr} SX instructions, "
-          f"{t_ca / steps / n_instr * 1e9:.1f} ns per instruction at this load")
+    base = np.median(times[next(iter(cases))])
+    print("| 5 s at 1 kHz | SX instructions / RK4 step | median ms (one mapaccum call) | vs general | "
+          "final payload error |")
+    print("|---|---|---|---|---|")
+    for k, (sim, par, noisy) in cases.items():
+        W = outs[k][1]
+        err = np.abs(W[-1, list(robot.payload_index)] - ref.at(T_MANEUVER)[0]).max()
+        med = np.median(times[k])
+        print(f"| {k} | {sim.step(parametric=par, noise=noisy).n_instructions()} | {med * 1e3:.1f} | "
+              f"{base / med:.2f}x | {err:.1e} |")
+    print(f"Simulator.run (continuous, with its checks and records): median {t_run * 1e3:.1f} ms of "
+          f"{len(all_ca)} runs (min {min(all_ca) * 1e3:.1f}) (goal <= 20 ms: {goal(t_run <= 0.02)}); "
+          f"sampled=True: {t_held * 1e3:.1f} ms (goal: {goal(t_held <= 0.02)}); final error "
+          f"{np.abs(traj.x[-1, 4:7] - ref.qf).max():.1e} and {np.abs(traj_held.x[-1, 4:7] - ref.qf).max():.1e}")
+    n_instr = cont.step(parametric=False, noise=False).n_instructions()
+    print(f"  {t_run / steps / n_instr * 1e9:.1f} ns per instruction at this load")
     for name, (t_sp, sol) in rows.items():
         diff = np.abs(sol.y[:, -1] - traj.x[-1]).max()
         print(f"scipy solve_ivp {name}, numpy RHS: {t_sp:.2f} s ({sol.nfev} RHS calls); ratio "
-              f"{t_sp / t_ca:.0f}x (goal >= 30x: {goal(t_sp / t_ca >= 30)}); end state differs from ours by "
+              f"{t_sp / t_run:.0f}x (goal >= 30x: {goal(t_sp / t_run >= 30)}); end state differs from ours by "
               f"{diff:.1e}")
     print(f"  ({load()})")
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from functools import lru_cache
 
 import numpy as np
 
@@ -117,15 +118,27 @@ def perturbed_plants(count: int, seed: int):
     return payload, params, x0
 
 
+@lru_cache(maxsize=8)
+def _simulator(name: str) -> Simulator:
+    """The closed loop of controller ``name`` on the arm model, built once per process.
+
+    The Monte Carlo's chunks share it (Dask's threaded scheduler runs them in parallel:
+    CasADi releases the GIL while it evaluates, and each thread gets its own buffers), so
+    the mapped window loop is built once, not once per chunk (0.5 s for the adaptive loop).
+    """
+    _, nominal, ref = setting()
+    return Simulator(nominal, make_controller(name, nominal), dt=DT, reference=ref)
+
+
 def monte_carlo_chunk(args):
     """Window RMS of every run of a chunk of plants, for the named controllers (one mapped call)."""
     params, x0, names, t_final = args
-    _, nominal, ref = setting()
+    _, _, ref = setting()
     steps = int(round(t_final / DT))
     ws = int(round(WINDOW / DT))
     out = {}
     for name in names:
-        sim = Simulator(nominal, make_controller(name, nominal), dt=DT, reference=ref)
+        sim = _simulator(name)
         t, X, _ = sim.run_batch(x0, steps, parameters=params, window=ws)
         err = np.linalg.norm(X[:, :, :2] - ref.at(t)[0][None], axis=2)
         finite = np.all(np.isfinite(X), axis=(1, 2))
@@ -210,24 +223,30 @@ def lyapunov_arm(res, ctrl, plant):
 
 
 # -------------------------------------------------------------------- fitting
-def fit_windows(res, nominal, true, *, added=None, weights=None, seed=1, windows=None):
+def fit_windows(res, nominal, true, *, added=None, weights=None, seed=1, windows=None, warm=True):
     """Fit the five lumped parameters on windows of the recorded run; one dict per window.
 
     ``added``: standard deviations of the noise added to the recorded states; ``weights``:
-    the noise levels the fit is told (None: unit weights).
+    the noise levels the fit is told (None: unit weights). ``warm``: each window's fit
+    starts from the previous window's estimate (the first, and any after a failed fit,
+    from the nominal model), as the windows of the adaptive loop carry their estimates
+    over; IPOPT then needs 3 iterations instead of 7 and reaches the same optimum.
     """
     tr = res.trajectory
     ws = int(round(WINDOW / tr.dt))
     est = ParameterEstimator(nominal, ws, tr.dt, parameters=nominal.parameter_names, noise=weights)
     rng = np.random.default_rng(seed)
     rows = []
+    start = nominal.parameters
     for k in (range(res.window_rms.size) if windows is None else windows):
         rec = tr.between(k * WINDOW, (k + 1) * WINDOW)
         if added is not None:
             rec = dataclasses.replace(rec, x=rec.x + rng.normal(size=rec.x.shape) * added)
         t0 = time.perf_counter()
-        fit = est(rec, nominal.parameters)
+        fit = est(rec, start)
+        start = fit.estimate if (warm and fit.success) else nominal.parameters
         rows.append(dict(window=k + 1, seconds=time.perf_counter() - t0, success=fit.success,
+                         iterations=fit.iterations,
                          relative_error=float(np.max(np.abs(fit.estimate / true.parameters - 1))),
                          max_se_relative=float(np.max(fit.standard_error / np.abs(true.parameters))),
                          estimate=fit.estimate.tolist(), standard_error=fit.standard_error.tolist()))

@@ -10,8 +10,8 @@ damping ratio 0.7 (the thesis prints none). Runs last 8 s: the maneuver, then 3 
    integral action.
 2. Monte Carlo: 1000 draws of Table I (all four errors at once, the reading of
    :mod:`overactuated.tracking.perturbation`) with integral action, on Dask
-   (:func:`overactuated.studies.parallel.map_chunks`; the process scheduler unless the
-   session names a cluster, :func:`chunk_scheduler`; per-chunk seeds, :func:`chunk_draws`),
+   (:func:`overactuated.studies.parallel.map_chunks`, on the session's scheduler, threads by
+   default, :func:`chunk_scheduler`; per-chunk seeds, :func:`chunk_draws`),
    each chunk of draws one mapped CasADi call
    (:class:`overactuated.tracking.BatchRunner`). Distribution of RMS and final errors,
    peak inputs, and the failures (divergence, singular configuration, unreachable start).
@@ -42,7 +42,7 @@ from ..dynamics import dual_arm_payload
 from ..dynamics.dual_arm import INPUTS
 from ..esa import poles_from
 from ..tracking import BatchRunner, PayloadTracking, perturb, thesis_maneuver, track
-from .parallel import chunk_rng, current_session, map_chunks
+from .parallel import chunk_rng, map_chunks
 from .registry import StudyContext, StudyResult, study
 
 POLES = poles_from([3.0, 4.0, 5.0], 0.7)
@@ -73,12 +73,17 @@ def draws(robot, n: int) -> list:
 
 
 @lru_cache(maxsize=8)
-def _runner(inputs, target, integral, t_final, dt):
-    """The compiled closed loop of one study configuration (built once per worker process)."""
+def _runner(inputs, target, integral, t_final, dt, sampled=False):
+    """The compiled closed loop of one study configuration (built once per worker process).
+
+    A configuration is ``(inputs, target, integral, t_final, dt[, sampled])``; ``sampled``
+    runs the law as a sampled-data controller at ``1 / dt`` (benchmarks/robot.py compares it).
+    """
     robot = dual_arm_payload(inputs=None if inputs is None else list(inputs))
     tgt = SKEWED_TARGET if target == "skewed" else target
     law = PayloadTracking(robot, POLES, target=tgt, integral=integral)
-    return robot, BatchRunner(robot, law, thesis_maneuver(robot, T_MANEUVER), t_final=t_final, dt=dt)
+    return robot, BatchRunner(robot, law, thesis_maneuver(robot, T_MANEUVER), t_final=t_final, dt=dt,
+                              sampled=sampled)
 
 
 def mc_chunk(task, rng):
@@ -91,15 +96,16 @@ def mc_chunk(task, rng):
 
 
 def chunk_scheduler():
-    """The scheduler for CasADi chunks: the session's, unless that is the threaded one.
+    """The scheduler for CasADi chunks: the session's (default Dask's threaded one).
 
-    A CasADi call holds the GIL, so threads run the chunks one at a time; a cluster
-    (``--workers``, an address) or the process scheduler runs them in parallel.
+    CasADi releases the GIL while it evaluates (measured in benchmarks/robot.py: a Python
+    thread keeps running during a CasADi call), so threads run the chunks in parallel and
+    share one compiled closed loop per configuration (the Simulator gives each thread its
+    own evaluation buffers). Against the process scheduler this saves starting and
+    importing in every worker and building the mapped loop once per worker: 16.8 s
+    against 22.3 s for the 1000-draw Monte Carlo, for the same CPU time (21 s).
     """
-    session = current_session()
-    if session is not None and (session.client is not None or session.scheduler != "threads"):
-        return None
-    return "processes"
+    return None
 
 
 def monte_carlo(config, n: int, *, scheduler="auto") -> dict:
