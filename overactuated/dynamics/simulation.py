@@ -208,7 +208,7 @@ class Simulator:
             k2 = plant_rate(x + dt / 2 * k1)
             k3 = plant_rate(x + dt / 2 * k2)
             k4 = plant_rate(x + dt * k3)
-            w_next = ca.vertcat(x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), w[nx:] + dt * dz)
+            w_next = ca.vertcat(rk4_update(x, dt, k1, k2, k3, k4), w[nx:] + dt * dz)
             stages = ca.repmat(u, 4, 1)
         else:
             def rhs(tk, wk):
@@ -220,7 +220,7 @@ class Simulator:
             k2, u2 = rhs(t + dt / 2, w + dt / 2 * k1)
             k3, u3 = rhs(t + dt / 2, w + dt / 2 * k2)
             k4, u4 = rhs(t + dt, w + dt * k3)
-            w_next = w + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            w_next = rk4_update(w, dt, k1, k2, k3, k4)
             stages = ca.vertcat(u1, u2, u3, u4)
         project = getattr(self.plant.parametric, "project", None)
         if project is not None:
@@ -511,6 +511,16 @@ def _law_function(plant, controller, reference) -> ca.Function:
                          f"got shape {dz.shape}")
     return ca.Function("law", [t, x, z], [ca.vec(u), ca.vec(dz) if nz else ca.SX(0, 1)],
                        ["t", "x", "z"], ["u", "dz"])
+
+
+def rk4_update(w, dt: float, k1, k2, k3, k4):
+    """The classical RK4 update ``w + dt/6 (k1 + 2 k2 + 2 k3 + k4)`` (every RK4 step of the library).
+
+    Kept in the textbook grouping: ``w + dt/6 (k1 + k4) + dt/3 (k2 + k3)`` has one product
+    fewer per entry, yet the dual-arm loop ran 30 % slower with it (CasADi orders the
+    instructions differently; measured in one process, benchmarks/robot.py notes).
+    """
+    return w + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def check_state(name: str, x0, n_x: int) -> np.ndarray:

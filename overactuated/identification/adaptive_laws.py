@@ -50,13 +50,14 @@ def switching_leakage(theta, center, bound, rate):
     return -sigma * D, sigma
 
 
-def normalisation(phi, gamma_phi, rate_bound):
-    """``m^2 = max(1, phi^T Gamma phi / rate_bound^2)`` for the law ``theta' = -eps (Gamma phi)^T / m^2``.
+def normalisation(phi, gamma, rate_bound):
+    """``m^2 = max(1, gamma |phi|^2 / rate_bound^2)`` for the law ``theta' = -gamma eps phi^T / m^2``.
 
-    Caps the squared natural frequency ``phi^T Gamma phi / m^2`` of the identifier loop
+    Caps the squared natural frequency ``gamma |phi|^2 / m^2`` of the identifier loop
     ``eps' = -a eps + theta_tilde phi`` at ``rate_bound^2``, so that large signals (a
     torque of 100 Nm in the regressor of ``B``) cannot drive the adaptation faster than
     the integration step resolves; with ``m = 1`` (small signals) the law is the plain
-    one and the Lyapunov function is non-increasing exactly.
+    one and the Lyapunov function is non-increasing exactly. ``gamma`` is the group's
+    scalar gain (``|phi|^2`` is then the same expression the nonlinear damping uses).
     """
-    return ca.fmax(1, ca.dot(phi, gamma_phi) / rate_bound ** 2)
+    return ca.fmax(1, (float(gamma) / rate_bound ** 2) * ca.dot(phi, phi))

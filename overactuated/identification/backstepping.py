@@ -283,13 +283,15 @@ class AdaptiveBackstepping(Controller):
         eh = z[:2 * n]
         P1 = ca.reshape(z[2 * n:2 * n + n * self._p1], n, self._p1)
         P2 = ca.reshape(z[2 * n + n * self._p1:], n, self._p2)
-        eps = eh - e
+        # -eps: the gradient laws move against the prediction error (written with the sign
+        # folded in, which saves a negation per estimate in every RK4 stage)
+        neps = e - eh
         A = ca.vertcat(P1[:, :2 * n], P2[:, :2 * n])
         d = ca.vertcat(P1[:, -1], P2[:, -1])
         A12 = A[:n, n:]
         # eq. B.5 and B.7 with normalisation (the regressors e and 1 do not involve u)
-        dA = -ca.mtimes(eps / _norm(e, g1, wA), (g1 * e).T) if g1 > 0 else ca.SX.zeros(2 * n, 2 * n)
-        dd = -(g3 / _norm(ca.DM(1.0), g3, wd)) * eps if g3 > 0 else ca.SX.zeros(2 * n)
+        dA = ca.mtimes(neps / _norm(e, g1, wA), (g1 * e).T) if g1 > 0 else ca.SX.zeros(2 * n, 2 * n)
+        dd = (g3 / _norm(ca.DM(1.0), g3, wd)) * neps if g3 > 0 else ca.SX.zeros(2 * n)
         if g1 > 0:
             # A12 (the position-from-velocity gain the backstepping inverts): projection
             dA12 = dA[:n, n:]
@@ -309,13 +311,14 @@ class AdaptiveBackstepping(Controller):
         alpha, dalpha = self._alpha(e1, P1, e2)
         z1, z2 = e1, e2 - alpha
         K2 = ca.DM(self.gains[1])
-        v = (-ca.mtimes(A[n:, :], e) - d[n:] + dalpha - ca.mtimes(A12.T, z1)
+        Ae = ca.mtimes(A, e)
+        v = (dalpha - Ae[n:] - d[n:] - ca.mtimes(A12.T, z1)
              - (K2 + self.damping * (1 + ca.dot(e, e))) * z2)
         blocks = [dA[n:, :]]
         if self.learn_input_matrix:
             B2 = P2[:, 2 * n:3 * n]
             u = ca.solve(B2, v)
-            dB = -ca.mtimes(eps[n:] / _norm(u, g2, wB), (g2 * u).T)     # eq. B.6
+            dB = ca.mtimes(neps[n:] / _norm(u, g2, wB), (g2 * u).T)     # eq. B.6
             if self.projection is not None:
                 radius = self.projection * np.linalg.svd(self._B20, compute_uv=False)[-1]
                 dB = project_ball(B2, self._B20, dB, radius)
@@ -325,11 +328,11 @@ class AdaptiveBackstepping(Controller):
             u = v if np.array_equal(self._B20, np.eye(n)) else ca.solve(B2, v)
         blocks.append(dd[n:])
         dP2 = ca.horzcat(*blocks)
-        pred = ca.mtimes(A, e) + d + ca.vertcat(ca.SX.zeros(n), ca.mtimes(B2, u))
-        deh = -self.estimator_pole * eps + pred
+        pred = Ae + d + ca.vertcat(ca.SX.zeros(n), ca.mtimes(B2, u))
+        deh = self.estimator_pole * neps + pred
         return u, ca.vertcat(deh, ca.vec(dP1), ca.vec(dP2))
 
 
 def _norm(phi, gamma, rate):
     """Normalisation of one column group (1 when off: ``rate = inf``)."""
-    return normalisation(phi, gamma * phi, rate) if np.isfinite(rate) else 1.0
+    return normalisation(phi, gamma, rate) if np.isfinite(rate) else 1.0

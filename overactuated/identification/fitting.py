@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from ..dynamics.simulation import steps_of
+from ..dynamics.simulation import rk4_update, steps_of
 from ..errors import InputError, ShapeError, SolverError, describe
 from ..validation import as_integer, as_scalar, as_vector, numeric_array
 
@@ -307,7 +307,7 @@ def _interval_function(model, dt: float, L: int) -> ca.Function:
     k2 = ode(x + dt / 2 * k1, u2, p)
     k3 = ode(x + dt / 2 * k2, u3, p)
     k4 = ode(x + dt * k3, u4, p)
-    x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x_next = rk4_update(x, dt, k1, k2, k3, k4)
     project = getattr(model.parametric, "project", None)
     if project is not None:
         x_next = project(x_next, p)

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from ..dynamics.controller import Controller
+from ..dynamics.simulation import rk4_update
 
 
 class HeldInput(Controller):
@@ -65,7 +66,7 @@ def plant_step(robot, dt: float) -> ca.Function:
     k2 = f(x + dt / 2 * k1, u)
     k3 = f(x + dt / 2 * k2, u)
     k4 = f(x + dt * k3, u)
-    x_next = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    x_next = rk4_update(x, dt, k1, k2, k3, k4)
     if robot.casadi.project is not None:
         x_next = robot.casadi.project(x_next)
     return ca.Function("held_step", [x, u], [x_next], ["x", "u"], ["x_next"], {"cse": True})
