@@ -3,7 +3,9 @@
 One run prints:
 
 1. Speed of the 20 s loop at 1 kHz (plant + series-parallel identifier + backstepping):
-   CasADi RK4 ``mapaccum`` (one call per 2 s window, and one call for all 20 s), the same
+   CasADi RK4 ``mapaccum`` (one call per 2 s window, and one call for all 20 s; in brackets
+   the general step with symbolic parameters and a noise input, as every run used before
+   ``Simulator.run`` folded the plant's parameters in), the same
    with ``jit=True``, one CasADi ``cvodes`` call over the 20,000-point grid, a Python loop of
    20,000 calls of the same CasADi RK4 step, and ``scipy.integrate.solve_ivp`` (RK45) on a
    numpy right-hand side of the same closed loop (written out here; its end state is
@@ -11,9 +13,12 @@ One run prints:
 2. Tracking: the default scheme against Slotine-Li (three adaptation gains), the other
    plants (payload 0-2 kg, link-2 mass 1-2.5 kg, with and without 20 % initial errors),
    and sensor noise.
-3. Gain sweeps (remedied and plain laws), the Lyapunov function, ``fit_parameters``.
-4. The Monte Carlo over 1000 perturbed plants on Dask (2 workers), adaptive loop first,
-   then the baselines on the same plants.
+3. Gain sweeps (remedied and plain laws), the Lyapunov function, ``fit_parameters``
+   (each window cold-started from the nominal model and warm-started from the previous
+   window's estimate, side by side).
+4. The Monte Carlo over 1000 perturbed plants on Dask's threaded scheduler (2 threads;
+   CasADi releases the GIL), adaptive loop first, then the baselines on the same plants,
+   with wall-clock and CPU time.
 
 Times are medians (BLAS pinned to one thread in the timed loops); the machine is shared,
 so the load at the time is printed too.

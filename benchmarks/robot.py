@@ -8,10 +8,14 @@ One run prints, with the goal next to each measured number:
 2. Nominal tracking error at t_final with the exact model.
 3. Table I: 1000 Monte Carlo draws (all four errors at once) with integral action,
    final payload errors, failures and peak input (the ``robot-robust`` study's sample,
-   :func:`overactuated.studies.robot_robust.monte_carlo` on Dask with 2 processes), and
-   its wall-clock time.
-4. Speed of one 5 s maneuver at 1 kHz with the pseudo-inverse law, no JIT:
-   :class:`overactuated.dynamics.Simulator` (one CasADi RK4 ``mapaccum`` call) against
+   :func:`overactuated.studies.robot_robust.monte_carlo` on Dask's threaded scheduler), and
+   its wall-clock and CPU time; then the same draws on the process scheduler and with the
+   sampled-data law (``sampled=True``, zero-order hold at the 5 ms step).
+4. Speed of one 5 s maneuver at 1 kHz with the pseudo-inverse law, no JIT: the step
+   variants of :class:`overactuated.dynamics.Simulator` side by side (the general step with
+   symbolic parameters and a noise input, as every run used before; the step with the
+   plant's parameters folded in that ``Simulator.run`` uses; the sampled-data law), then
+   ``Simulator.run`` (one CasADi RK4 ``mapaccum`` call) against
    ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-6 / atol 1e-9 with 1 kHz output, as in
    benchmarks/identification.py; at rtol 1e-10 / atol 1e-12; and held to 1 ms steps like
    ours with ``max_step``) on a numpy right-hand
@@ -275,11 +279,80 @@ def training(robot, repeats):
     print(f"  with the 21 pairs as well (29 cases): {t_p:.2f} s; ({load()})")
 
 
+def parallel(robot, ref, law, repeats):
+    """Does CasADi release the GIL, and how do a mapped call's threads compare with Python threads?"""
+    import threading
+
+    print(f"\n== 6. parallel evaluation of a batch of plants ({load()})")
+    sim = Simulator(robot, law, dt=5e-3, reference=ref)
+    steps, B = 1600, 20
+    q, dq = robot.configuration(ref.q0)
+    w0 = np.r_[q, dq, law.initial_state(0.0, np.r_[q, dq], ref)]
+    f = sim.function(steps, parametric=False, noise=False)
+    W0 = np.tile(w0, (B, 1)).T
+    T = np.tile(5e-3 * np.arange(steps), B)[None]
+    N = np.zeros((2 * robot.n_dof, B * steps))
+    P = np.tile(robot.parameters, (B, 1)).T
+    one = f(w0, T[:, :steps], N[:, :steps], robot.parameters)     # warm
+    # (a) the GIL: a Python thread counting while a CasADi call runs, against an equal sleep
+    count, stop = [0], [False]
+
+    def spin():
+        while not stop[0]:
+            count[0] += 1
+
+    th = threading.Thread(target=spin)
+    th.start()
+    time.sleep(0.1)
+    c0 = count[0]
+    t0 = time.perf_counter()
+    f(w0, T[:, :steps], N[:, :steps], robot.parameters)
+    dt_call = time.perf_counter() - t0
+    c1 = count[0]
+    time.sleep(dt_call)
+    c2 = count[0]
+    stop[0] = True
+    th.join()
+    print(f"a Python thread counted {c1 - c0} during a {dt_call * 1e3:.0f} ms CasADi call and {c2 - c1} during "
+          f"an equal sleep: CasADi {'releases' if c1 - c0 > 0.1 * (c2 - c1) else 'holds'} the GIL")
+    # (b) B runs: one serial mapped call, one call of map(B, "thread", 2), two Python threads of B / 2
+    serial, threaded = f.map(B), f.map(B, "thread", 2)
+    half = f.map(B // 2)
+    cols = B // 2 * steps
+
+    def two_threads():
+        ths = [threading.Thread(target=half, args=(W0[:, :B // 2], T[:, :cols], N[:, :cols], P[:, :B // 2])),
+               threading.Thread(target=half, args=(W0[:, B // 2:], T[:, cols:], N[:, cols:], P[:, B // 2:]))]
+        for t_ in ths:
+            t_.start()
+        for t_ in ths:
+            t_.join()
+
+    cases = {"serial map": lambda: serial(W0, T, N, P), 'map(B, "thread", 2)': lambda: threaded(W0, T, N, P),
+             "two Python threads": two_threads}
+    for fn in cases.values():
+        fn()
+    times = {k: [] for k in cases}
+    cpu = {k: [] for k in cases}
+    for _ in range(repeats):
+        for k, fn in cases.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    print(f"{B} runs of 8 s at 5 ms (one mapped call each way), medians of {repeats}:")
+    for k in cases:
+        print(f"  {k}: wall {np.median(times[k]):.2f} s, CPU {np.median(cpu[k]):.2f} s "
+              f"(serial / this: {np.median(times['serial map']) / np.median(times[k]):.2f}x)")
+    del one
+    print(f"  ({load()})")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--mc", type=int, default=1000)
-    ap.add_argument("--only", choices=["accuracy", "mc", "speed", "training"], default=None)
+    ap.add_argument("--only", choices=["accuracy", "mc", "speed", "training", "parallel"], default=None)
     args = ap.parse_args()
     robot = dual_arm_payload()
     ref = thesis_maneuver(robot, T_MANEUVER)
@@ -292,6 +365,8 @@ def main():
         speed(robot, ref, law, args.repeats)
     if args.only in (None, "training"):
         training(robot, max(1, args.repeats // 2))
+    if args.only in (None, "parallel"):
+        parallel(robot, ref, PayloadTracking(robot, study.POLES, integral=True), args.repeats)
     if args.only in (None, "mc"):
         monte_carlo(args.mc)
 
