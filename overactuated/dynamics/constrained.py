@@ -57,23 +57,19 @@ def spd_solve(A, B):
 
     A non-positive pivot gives ``sqrt`` of a negative number, i.e. NaN, which the
     simulation reports as a divergence: the caller checks the conditioning it needs.
-    The reciprocals of the pivots are formed once, so each right-hand side costs
-    multiplications only (a division is slower than a product in CasADi's virtual
-    machine, and the law solves eight right-hand sides with one factor).
     """
     n = A.shape[0]
     L = [[None] * n for _ in range(n)]
-    inv = [None] * n
     for j in range(n):
         s = A[j, j]
         for k in range(j):
             s = s - L[j][k] * L[j][k]
-        inv[j] = 1 / ca.sqrt(s)
+        L[j][j] = ca.sqrt(s)
         for i in range(j + 1, n):
             s = A[i, j]
             for k in range(j):
                 s = s - L[i][k] * L[j][k]
-            L[i][j] = s * inv[j]
+            L[i][j] = s / L[j][j]
     cols = []
     for c in range(B.shape[1]):
         y = [None] * n
@@ -81,13 +77,13 @@ def spd_solve(A, B):
             s = B[i, c]
             for k in range(i):
                 s = s - L[i][k] * y[k]
-            y[i] = s * inv[i]
+            y[i] = s / L[i][i]
         x = [None] * n
         for i in reversed(range(n)):
             s = y[i]
             for k in range(i + 1, n):
                 s = s - L[k][i] * x[k]
-            x[i] = s * inv[i]
+            x[i] = s / L[i][i]
         cols.append(ca.vertcat(*x))
     return ca.horzcat(*cols)
 
