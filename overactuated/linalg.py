@@ -23,7 +23,32 @@ from .validation import as_matrix, as_scalar, as_vector, check_spd, numeric_arra
 
 
 def check_weight(weight, m: int, name: str = "weight") -> np.ndarray | None:
-    """Validate an m x m symmetric positive definite weight (``None`` is identity)."""
+    """Validate an m x m symmetric positive definite weight (``None`` is identity).
+
+    Parameters
+    ----------
+    weight : (m, m) array_like or None
+        The ``W`` of ``B_W^+`` (docs/concepts/conventions.rst).
+    m : int
+        Number of actuators.
+    name : str
+        The argument's public name, for the messages.
+
+    Returns
+    -------
+    (m, m) ndarray or None
+        The weight, symmetrised; None for identity.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> check_weight(None, 3) is None
+    True
+    >>> check_weight(np.eye(2), 3)
+    Traceback (most recent call last):
+    ...
+    overactuated.errors.ShapeError: weight must have 3 rows; got shape (2, 2)
+    """
     if weight is None:
         return None
     # m = 0 arises inside allocation when every actuator is held (failed or a zero-width box)
@@ -50,6 +75,26 @@ def row_rank(B, weight=None, *, rtol: float = RANK_RTOL) -> int:
 
     The single rank decision of the library (see :data:`RANK_RTOL`); the weight
     does not change the exact rank but changes which directions are nearly lost.
+
+    Parameters
+    ----------
+    B : (n, m) array_like
+    weight : (m, m) array_like, optional
+        Symmetric positive definite ``W``; identity if omitted.
+    rtol : float
+        Relative singular-value threshold.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> row_rank(np.array([[1.0, 2.0, 0.0], [2.0, 4.0, 1e-9]]))
+    1
+    >>> row_rank(np.array([[1.0, 2.0, 0.0], [2.0, 4.0, 1.0]]))
+    2
     """
     B = as_matrix("B", B)
     rtol = as_scalar("rtol", rtol)
@@ -81,6 +126,17 @@ def weighted_pinv(B, weight=None, *, rtol: float = RANK_RTOL) -> np.ndarray:
     ------
     RankError
         If ``B`` does not have full row rank (numerically).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> B = np.array([[1.0, 1.0, 2.0]])
+    >>> weighted_pinv(B)
+    array([[0.16666667],
+           [0.16666667],
+           [0.33333333]])
+    >>> float((B @ weighted_pinv(B, np.diag([4.0, 1.0, 1.0])))[0, 0])   # a right inverse
+    1.0
     """
     B = as_matrix("B", B)
     return weighted_solve(B, np.eye(B.shape[0]), weight, rtol=rtol)
@@ -96,6 +152,28 @@ def weighted_solve(B, Y, weight=None, *, rtol: float = RANK_RTOL) -> np.ndarray:
     ``C`` rather than ``B W B^T`` keeps the condition number of ``B`` instead of
     squaring it (one triangular solve, no normal equations). The rank test uses
     the singular values of ``R`` (those of ``C``), as :func:`row_rank` does.
+
+    Parameters
+    ----------
+    B : (n, m) array_like
+        Full row rank ``n``.
+    Y : (n,) or (n, k) array_like
+        Right-hand side(s).
+    weight : (m, m) array_like, optional
+        Symmetric positive definite ``W``; identity if omitted.
+    rtol : float
+        Rank threshold (:data:`RANK_RTOL`).
+
+    Returns
+    -------
+    (m,) or (m, k) ndarray
+        The solution of ``B X = Y`` of least ``trace(X^T W^{-1} X)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> weighted_solve(np.array([[1.0, 1.0]]), np.array([2.0]), np.diag([3.0, 1.0]))
+    array([1.5, 0.5])
     """
     B = as_matrix("B", B)
     rtol = as_scalar("rtol", rtol)
@@ -117,7 +195,25 @@ def weighted_solve(B, Y, weight=None, *, rtol: float = RANK_RTOL) -> np.ndarray:
 
 
 def weighted_norm(G, weight=None) -> float:
-    """``||W^{-1/2} G||_F = sqrt(tr(G^T W^{-1} G))``: the gain norm that ``B_W^+`` minimises."""
+    """``||W^{-1/2} G||_F = sqrt(tr(G^T W^{-1} G))``: the gain norm that ``B_W^+`` minimises.
+
+    Parameters
+    ----------
+    G : (m, k) array_like
+        A gain or command matrix.
+    weight : (m, m) ndarray, optional
+        Symmetric positive definite ``W``; the Frobenius norm if omitted.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> weighted_norm(np.array([[2.0], [1.0]]), np.diag([4.0, 1.0]))
+    1.4142135623730951
+    """
     G = np.asarray(G, dtype=float)
     if weight is None:
         return float(np.linalg.norm(G))
@@ -129,6 +225,21 @@ def unit_columns(X: np.ndarray) -> np.ndarray:
     """Scale each column of ``X`` to unit 2-norm (zero columns stay zero).
 
     Only the lengths change: the columns are not orthogonalised.
+
+    Parameters
+    ----------
+    X : (n, k) ndarray
+
+    Returns
+    -------
+    (n, k) ndarray
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> unit_columns(np.array([[3.0, 0.0], [4.0, 0.0]]))
+    array([[0.6, 0. ],
+           [0.8, 0. ]])
     """
     norms = np.linalg.norm(X, axis=0, keepdims=True)
     return X / np.where(norms > 0, norms, 1.0)
@@ -139,12 +250,41 @@ def spectral_norm(X: np.ndarray) -> float:
 
     The same number as ``np.linalg.norm(X, 2)`` without its generic-axis overhead
     (which costs more than the SVD itself for small X).
+
+    Parameters
+    ----------
+    X : (n, k) ndarray
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> spectral_norm(np.array([[3.0, 0.0], [0.0, -4.0]]))
+    4.0
     """
     return float(np.linalg.svd(X, compute_uv=False)[0]) if X.size else 0.0
 
 
 def condition_number(X: np.ndarray) -> float:
-    """2-norm condition number ``sigma_max / sigma_min`` (inf for singular ``X``)."""
+    """2-norm condition number ``sigma_max / sigma_min`` (inf for singular ``X``).
+
+    Parameters
+    ----------
+    X : (n, k) ndarray
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> condition_number(np.diag([1.0, 4.0])), condition_number(np.zeros((2, 2)))
+    (4.0, inf)
+    """
     s = np.linalg.svd(X, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
@@ -160,6 +300,14 @@ def single_blas_thread():
     OpenBLAS on a busy machine stalls them. ``threadpoolctl.threadpool_limits``
     rescans the loaded libraries on every call (about 0.3 ms); this keeps one
     controller and only touches the thread count when it is not already 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> with single_blas_thread():
+    ...     value = float(np.linalg.norm(np.eye(3) @ np.ones(3)))
+    >>> round(value, 12)
+    1.732050807569
     """
     global _BLAS
     if _BLAS is None:
