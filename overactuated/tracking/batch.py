@@ -210,6 +210,9 @@ def track_batch(robot, law, reference, perturbations, *, t_final, dt=1e-3, strid
         Horizon and RK4 step (s).
     stride : int
         Summaries are taken every ``stride`` steps.
+    sampled : bool
+        Run the law as a sampled-data controller at ``1 / dt`` (zero-order hold;
+        :func:`~overactuated.tracking.track`).
 
     Returns
     -------
