@@ -8,10 +8,14 @@ One run prints, with the goal next to each measured number:
 2. Nominal tracking error at t_final with the exact model.
 3. Table I: 1000 Monte Carlo draws (all four errors at once) with integral action,
    final payload errors, failures and peak input (the ``robot-robust`` study's sample,
-   :func:`overactuated.studies.robot_robust.monte_carlo` on Dask with 2 processes), and
-   its wall-clock time.
-4. Speed of one 5 s maneuver at 1 kHz with the pseudo-inverse law, no JIT:
-   :class:`overactuated.dynamics.Simulator` (one CasADi RK4 ``mapaccum`` call) against
+   :func:`overactuated.studies.robot_robust.monte_carlo` on Dask's threaded scheduler), and
+   its wall-clock and CPU time; then the same draws on the process scheduler and with the
+   sampled-data law (``sampled=True``, zero-order hold at the 5 ms step).
+4. Speed of one 5 s maneuver at 1 kHz with the pseudo-inverse law, no JIT: the step
+   variants of :class:`overactuated.dynamics.Simulator` side by side (the general step with
+   symbolic parameters and a noise input, as every run used before; the step with the
+   plant's parameters folded in that ``Simulator.run`` uses; the sampled-data law), then
+   ``Simulator.run`` (one CasADi RK4 ``mapaccum`` call) against
    ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-6 / atol 1e-9 with 1 kHz output, as in
    benchmarks/identification.py; at rtol 1e-10 / atol 1e-12; and held to 1 ms steps like
    ours with ``max_step``) on a numpy right-hand
@@ -30,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import time
 
 import numpy as np
@@ -149,11 +154,23 @@ def accuracy(robot, ref, law):
               f"{goal(rel <= 1e-8)}); constraint drift {drift:.1e}")
 
 
+def _timed_mc(config, n, scheduler):
+    """``(summaries, wall s, CPU s)``: CPU of this process and of reaped worker processes."""
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    mc = study.monte_carlo(config, n, scheduler=scheduler)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = sum(getattr(b, f) - getattr(a, f) for a, b in ((r0, r1), (c0, c1)) for f in ("ru_utime", "ru_stime"))
+    return mc, wall, cpu
+
+
 def monte_carlo(n):
     print(f"\n== 3. Table I Monte Carlo, {n} draws, integral action ({load()})")
-    t0 = time.perf_counter()
-    mc = study.monte_carlo((None, "min-gain", True, study.T_FINAL, study.MC_DT), n)
-    secs = time.perf_counter() - t0
+    config = (None, "min-gain", True, study.T_FINAL, study.MC_DT)
+    mc, secs, cpu = _timed_mc(config, n, "auto")
     fe = mc["final_error"]
     failed = mc["diverged"] | mc["singular"] | mc["unreachable"]
     ok = ~failed & (fe[:, 0] <= 0.01) & (fe[:, 1:].max(axis=1) <= 0.01)
@@ -166,19 +183,55 @@ def monte_carlo(n):
     peak = mc["peak_input"].max(axis=1)
     print(f"  peak input: median {np.nanmedian(peak):.1f}, 95 % {np.nanpercentile(peak, 95):.1f}, "
           f"max {np.nanmax(peak):.1f} (N m / N)")
-    print(f"  wall clock {secs:.1f} s on Dask, 2 worker processes (goal <= 30 s: {goal(secs <= 30)}); "
+    print(f"  wall clock {secs:.1f} s on Dask's threaded scheduler, 2 threads (goal <= 30 s: {goal(secs <= 30)}); "
+          f"CPU {cpu:.1f} s; {load()}")
+    # side by side on the same draws: the process scheduler (as before), and the sampled-data law
+    mc_p, secs_p, cpu_p = _timed_mc(config, n, "processes")
+    same = np.array_equal(mc_p["final_error"], mc["final_error"], equal_nan=True)
+    print(f"  process scheduler (2 processes): wall {secs_p:.1f} s, CPU {cpu_p:.1f} s; identical results: {same}")
+    held = (None, "min-gain", True, study.T_FINAL, study.MC_DT, True)
+    mc_h, secs_h, cpu_h = _timed_mc(held, n, "auto")
+    fe_h = mc_h["final_error"]
+    print(f"  sampled-data law (zero-order hold at {study.MC_DT * 1e3:g} ms): wall {secs_h:.1f} s, CPU "
+          f"{cpu_h:.1f} s; final error max {np.nanmax(fe_h[:, 0]):.2e} rad, {np.nanmax(fe_h[:, 1:]):.2e} m; "
+          f"largest change of a final error against the continuous law {np.nanmax(np.abs(fe_h - fe)):.1e}; "
           f"{load()}")
 
 
 def speed(robot, ref, law, repeats):
     print(f"\n== 4. one 5 s maneuver at 1 kHz, pseudo-inverse law, no JIT ({load()})")
-    sim = Simulator(robot, law, dt=DT, reference=ref)
     q, dq = robot.configuration(ref.q0)
     x0 = np.r_[q, dq]
     steps = int(round(T_MANEUVER / DT))
+    w0 = np.r_[x0, law.initial_state(0.0, x0, ref)]
+    cont = Simulator(robot, law, dt=DT, reference=ref)
+    held = Simulator(robot, law, dt=DT, reference=ref, sampled=True)
+    # the step variants side by side, interleaved in one loop so that they share the load:
+    # "general" is the step as it was built before the variants existed (symbolic parameters,
+    # a noise input, the law in all four RK4 stages); run() picks the folded, noise-free one
+    cases = {
+        "continuous law, general step (symbolic parameters, noise input)": (cont, True, True),
+        "continuous law, parameters folded, no noise input (Simulator.run)": (cont, False, False),
+        "sampled-data law (sampled=True, zero-order hold at 1 kHz)": (held, False, False),
+    }
+    args = (w0, DT * np.arange(steps), np.zeros((steps, 2 * robot.n_dof)), robot.parameters)
+    times = {k: [] for k in cases}
+    outs = {}
     with threadpool_limits(1):
-        sim.run(x0, steps)                        # builds the 5000-step mapaccum once
-        t_ca, traj, all_ca = median_time(lambda: sim.run(x0, steps), repeats)
+        for k, (sim, par, noisy) in cases.items():
+            f = sim.function(steps, parametric=par, noise=noisy)
+            W = np.empty((steps, w0.size))
+            U = np.empty((steps, 4 * robot.n_inputs))
+            outs[k] = (f, W, U)
+            sim._call(f, args, (W, U))
+        for _ in range(repeats):
+            for k, (sim, _, _) in cases.items():
+                f, W, U = outs[k]
+                t0 = time.perf_counter()
+                sim._call(f, args, (W, U))
+                times[k].append(time.perf_counter() - t0)
+        t_run, traj, all_ca = median_time(lambda: cont.run(x0, steps), repeats)
+        t_held, traj_held, _ = median_time(lambda: held.run(x0, steps), repeats)
         rhs = numpy_closed_loop(robot, law, ref)
         t_grid = np.linspace(0.0, T_MANEUVER, steps + 1)
         rows = {}
@@ -190,15 +243,26 @@ def speed(robot, ref, law, repeats):
                                                                   t_eval=t_grid, **opts),
                                        1 if "max_step" in opts else max(1, repeats // 3))
             rows[name] = (t_sp, sol)
-    n_instr = sim._step.n_instructions()
-    print(f"CasADi RK4 mapaccum (Simulator.run): median {t_ca * 1e3:.1f} ms of {len(all_ca)} runs "
-          f"(min {min(all_ca) * 1e3:.1f}, max {max(all_ca) * 1e3:.1f}) (goal <= 20 ms: {goal(t_ca <= 0.02)})")
-    print(f"  one RK4 step of plant + law + reference + projection: {n_instr} SX instructions, "
-          f"{t_ca / steps / n_instr * 1e9:.1f} ns per instruction at this load")
+    base = np.median(times[next(iter(cases))])
+    print("| 5 s at 1 kHz | SX instructions / RK4 step | median ms (one mapaccum call) | vs general | "
+          "final payload error |")
+    print("|---|---|---|---|---|")
+    for k, (sim, par, noisy) in cases.items():
+        W = outs[k][1]
+        err = np.abs(W[-1, list(robot.payload_index)] - ref.at(T_MANEUVER)[0]).max()
+        med = np.median(times[k])
+        print(f"| {k} | {sim.step(parametric=par, noise=noisy).n_instructions()} | {med * 1e3:.1f} | "
+              f"{base / med:.2f}x | {err:.1e} |")
+    print(f"Simulator.run (continuous, with its checks and records): median {t_run * 1e3:.1f} ms of "
+          f"{len(all_ca)} runs (min {min(all_ca) * 1e3:.1f}) (goal <= 20 ms: {goal(t_run <= 0.02)}); "
+          f"sampled=True: {t_held * 1e3:.1f} ms (goal: {goal(t_held <= 0.02)}); final error "
+          f"{np.abs(traj.x[-1, 4:7] - ref.qf).max():.1e} and {np.abs(traj_held.x[-1, 4:7] - ref.qf).max():.1e}")
+    n_instr = cont.step(parametric=False, noise=False).n_instructions()
+    print(f"  {t_run / steps / n_instr * 1e9:.1f} ns per instruction at this load")
     for name, (t_sp, sol) in rows.items():
         diff = np.abs(sol.y[:, -1] - traj.x[-1]).max()
         print(f"scipy solve_ivp {name}, numpy RHS: {t_sp:.2f} s ({sol.nfev} RHS calls); ratio "
-              f"{t_sp / t_ca:.0f}x (goal >= 30x: {goal(t_sp / t_ca >= 30)}); end state differs from ours by "
+              f"{t_sp / t_run:.0f}x (goal >= 30x: {goal(t_sp / t_run >= 30)}); end state differs from ours by "
               f"{diff:.1e}")
     print(f"  ({load()})")
 
@@ -215,11 +279,80 @@ def training(robot, repeats):
     print(f"  with the 21 pairs as well (29 cases): {t_p:.2f} s; ({load()})")
 
 
+def parallel(robot, ref, law, repeats):
+    """Does CasADi release the GIL, and how do a mapped call's threads compare with Python threads?"""
+    import threading
+
+    print(f"\n== 6. parallel evaluation of a batch of plants ({load()})")
+    sim = Simulator(robot, law, dt=5e-3, reference=ref)
+    steps, B = 1600, 20
+    q, dq = robot.configuration(ref.q0)
+    w0 = np.r_[q, dq, law.initial_state(0.0, np.r_[q, dq], ref)]
+    f = sim.function(steps, parametric=False, noise=False)
+    W0 = np.tile(w0, (B, 1)).T
+    T = np.tile(5e-3 * np.arange(steps), B)[None]
+    N = np.zeros((2 * robot.n_dof, B * steps))
+    P = np.tile(robot.parameters, (B, 1)).T
+    one = f(w0, T[:, :steps], N[:, :steps], robot.parameters)     # warm
+    # (a) the GIL: a Python thread counting while a CasADi call runs, against an equal sleep
+    count, stop = [0], [False]
+
+    def spin():
+        while not stop[0]:
+            count[0] += 1
+
+    th = threading.Thread(target=spin)
+    th.start()
+    time.sleep(0.1)
+    c0 = count[0]
+    t0 = time.perf_counter()
+    f(w0, T[:, :steps], N[:, :steps], robot.parameters)
+    dt_call = time.perf_counter() - t0
+    c1 = count[0]
+    time.sleep(dt_call)
+    c2 = count[0]
+    stop[0] = True
+    th.join()
+    print(f"a Python thread counted {c1 - c0} during a {dt_call * 1e3:.0f} ms CasADi call and {c2 - c1} during "
+          f"an equal sleep: CasADi {'releases' if c1 - c0 > 0.1 * (c2 - c1) else 'holds'} the GIL")
+    # (b) B runs: one serial mapped call, one call of map(B, "thread", 2), two Python threads of B / 2
+    serial, threaded = f.map(B), f.map(B, "thread", 2)
+    half = f.map(B // 2)
+    cols = B // 2 * steps
+
+    def two_threads():
+        ths = [threading.Thread(target=half, args=(W0[:, :B // 2], T[:, :cols], N[:, :cols], P[:, :B // 2])),
+               threading.Thread(target=half, args=(W0[:, B // 2:], T[:, cols:], N[:, cols:], P[:, B // 2:]))]
+        for t_ in ths:
+            t_.start()
+        for t_ in ths:
+            t_.join()
+
+    cases = {"serial map": lambda: serial(W0, T, N, P), 'map(B, "thread", 2)': lambda: threaded(W0, T, N, P),
+             "two Python threads": two_threads}
+    for fn in cases.values():
+        fn()
+    times = {k: [] for k in cases}
+    cpu = {k: [] for k in cases}
+    for _ in range(repeats):
+        for k, fn in cases.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    print(f"{B} runs of 8 s at 5 ms (one mapped call each way), medians of {repeats}:")
+    for k in cases:
+        print(f"  {k}: wall {np.median(times[k]):.2f} s, CPU {np.median(cpu[k]):.2f} s "
+              f"(serial / this: {np.median(times['serial map']) / np.median(times[k]):.2f}x)")
+    del one
+    print(f"  ({load()})")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--mc", type=int, default=1000)
-    ap.add_argument("--only", choices=["accuracy", "mc", "speed", "training"], default=None)
+    ap.add_argument("--only", choices=["accuracy", "mc", "speed", "training", "parallel"], default=None)
     args = ap.parse_args()
     robot = dual_arm_payload()
     ref = thesis_maneuver(robot, T_MANEUVER)
@@ -232,6 +365,8 @@ def main():
         speed(robot, ref, law, args.repeats)
     if args.only in (None, "training"):
         training(robot, max(1, args.repeats // 2))
+    if args.only in (None, "parallel"):
+        parallel(robot, ref, PayloadTracking(robot, study.POLES, integral=True), args.repeats)
     if args.only in (None, "mc"):
         monte_carlo(args.mc)
 
