@@ -164,8 +164,8 @@ def speed_row(label, controller, adaptive, repeats, jit):
     def general():
         w = w0.copy()
         for k in range(STEPS // 2000):
-            sim._call(gen, (w, DT * np.arange(k * 2000, (k + 1) * 2000), np.zeros((2000, 4)), true.parameters),
-                      (W, U))
+            t_window = DT * np.arange(k * 2000, (k + 1) * 2000)
+            sim._call(gen, (w, t_window, np.zeros((2000, 4)), true.parameters), (W, U))
             w = W[-1].copy()
         return w
 
@@ -199,7 +199,8 @@ def speed_row(label, controller, adaptive, repeats, jit):
     ours_end = np.r_[tr.x[-1], tr.z[-1]]
     scale = np.abs(ours_end).max()
     return dict(label=label, instructions=sim.step(parametric=False, noise=False).n_instructions(),
-                instructions_general=sim.step().n_instructions(), t_gen=t_gen, t_win=t_win, t_one=t_one, t_jit=t_jit,
+                instructions_general=sim.step().n_instructions(), t_gen=t_gen, t_win=t_win, t_one=t_one,
+                t_jit=t_jit,
                 t_cv=t_cv, t_py=t_py, t_sp=t_sp, nfev=sol.nfev,
                 diff_sp=float(np.abs(sol.y[:4, -1] - ours_end[:4]).max() / scale),
                 diff_cv=float(np.abs(cv_end[:4] - ours_end[:4]).max() / scale))
@@ -311,7 +312,8 @@ def robustness_and_fit():
                   f"{np.median([r['seconds'] for r in cold]):.2f} "
                   f"[{np.median([r['iterations'] for r in cold]):.0f}] | "
                   f"{np.median([r['seconds'] for r in rows]):.2f} "
-                  f"[{np.median([r['iterations'] for r in rows]):.0f}] | {t_one:.2f} |  (warm - cold estimates: "
+                  f"[{np.median([r['iterations'] for r in rows]):.0f}] | {t_one:.2f} |  "
+                  f"(warm - cold estimates: "
                   f"{same:.1e} relative)")
         # single shooting over a whole window (one interval of 2 s) for comparison
         est = ParameterEstimator(nominal, 2000, DT, parameters=nominal.parameter_names, interval=2.0)

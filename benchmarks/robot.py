@@ -163,7 +163,8 @@ def _timed_mc(config, n, scheduler):
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_SELF)
     c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = sum(getattr(b, f) - getattr(a, f) for a, b in ((r0, r1), (c0, c1)) for f in ("ru_utime", "ru_stime"))
+    fields = ("ru_utime", "ru_stime")
+    cpu = sum(getattr(b, f) - getattr(a, f) for a, b in ((r0, r1), (c0, c1)) for f in fields)
     return mc, wall, cpu
 
 
@@ -183,12 +184,14 @@ def monte_carlo(n):
     peak = mc["peak_input"].max(axis=1)
     print(f"  peak input: median {np.nanmedian(peak):.1f}, 95 % {np.nanpercentile(peak, 95):.1f}, "
           f"max {np.nanmax(peak):.1f} (N m / N)")
-    print(f"  wall clock {secs:.1f} s on Dask's threaded scheduler, 2 threads (goal <= 30 s: {goal(secs <= 30)}); "
+    print(f"  wall clock {secs:.1f} s on Dask's threaded scheduler, 2 threads "
+          f"(goal <= 30 s: {goal(secs <= 30)}); "
           f"CPU {cpu:.1f} s; {load()}")
     # side by side on the same draws: the process scheduler (as before), and the sampled-data law
     mc_p, secs_p, cpu_p = _timed_mc(config, n, "processes")
     same = np.array_equal(mc_p["final_error"], mc["final_error"], equal_nan=True)
-    print(f"  process scheduler (2 processes): wall {secs_p:.1f} s, CPU {cpu_p:.1f} s; identical results: {same}")
+    print(f"  process scheduler (2 processes): wall {secs_p:.1f} s, CPU {cpu_p:.1f} s; "
+          f"identical results: {same}")
     held = (None, "min-gain", True, study.T_FINAL, study.MC_DT, True)
     mc_h, secs_h, cpu_h = _timed_mc(held, n, "auto")
     fe_h = mc_h["final_error"]
@@ -256,13 +259,15 @@ def speed(robot, ref, law, repeats):
     print(f"Simulator.run (continuous, with its checks and records): median {t_run * 1e3:.1f} ms of "
           f"{len(all_ca)} runs (min {min(all_ca) * 1e3:.1f}) (goal <= 20 ms: {goal(t_run <= 0.02)}); "
           f"sampled=True: {t_held * 1e3:.1f} ms (goal: {goal(t_held <= 0.02)}); final error "
-          f"{np.abs(traj.x[-1, 4:7] - ref.qf).max():.1e} and {np.abs(traj_held.x[-1, 4:7] - ref.qf).max():.1e}")
+          f"{np.abs(traj.x[-1, 4:7] - ref.qf).max():.1e} and "
+          f"{np.abs(traj_held.x[-1, 4:7] - ref.qf).max():.1e}")
     n_instr = cont.step(parametric=False, noise=False).n_instructions()
     print(f"  {t_run / steps / n_instr * 1e9:.1f} ns per instruction at this load")
     for name, (t_sp, sol) in rows.items():
         diff = np.abs(sol.y[:, -1] - traj.x[-1]).max()
         print(f"scipy solve_ivp {name}, numpy RHS: {t_sp:.2f} s ({sol.nfev} RHS calls); ratio "
-              f"{t_sp / t_run:.0f}x (goal >= 30x: {goal(t_sp / t_run >= 30)}); end state differs from ours by "
+              f"{t_sp / t_run:.0f}x (goal >= 30x: {goal(t_sp / t_run >= 30)}); "
+              f"end state differs from ours by "
               f"{diff:.1e}")
     print(f"  ({load()})")
 
@@ -313,7 +318,8 @@ def parallel(robot, ref, law, repeats):
     c2 = count[0]
     stop[0] = True
     th.join()
-    print(f"a Python thread counted {c1 - c0} during a {dt_call * 1e3:.0f} ms CasADi call and {c2 - c1} during "
+    print(f"a Python thread counted {c1 - c0} during a {dt_call * 1e3:.0f} ms CasADi call "
+          f"and {c2 - c1} during "
           f"an equal sleep: CasADi {'releases' if c1 - c0 > 0.1 * (c2 - c1) else 'holds'} the GIL")
     # (b) B runs: one serial mapped call, one call of map(B, "thread", 2), two Python threads of B / 2
     serial, threaded = f.map(B), f.map(B, "thread", 2)

@@ -240,10 +240,12 @@ class Simulator:
         args = ([w, t, noise, p_in], [w_next, stages], ["w", "t", "noise", "p"], ["w_next", "u_stages"])
         if self.jit:
             try:
-                return ca.Function("rk4_step", *args, {"cse": True, "jit": True, "compiler": "shell",
-                                                       "jit_options": {"flags": ["-O2"]}, "jit_cleanup": True})
+                options = {"cse": True, "jit": True, "compiler": "shell",
+                           "jit_options": {"flags": ["-O2"]}, "jit_cleanup": True}
+                return ca.Function("rk4_step", *args, options)
             except RuntimeError as exc:
-                warnings.warn(f"jit=True: compiling failed ({str(exc).splitlines()[-1]}); running interpreted",
+                reason = str(exc).splitlines()[-1]
+                warnings.warn(f"jit=True: compiling failed ({reason}); running interpreted",
                               RuntimeWarning, stacklevel=4)
                 self.jit = False
         return ca.Function("rk4_step", *args, {"cse": True})

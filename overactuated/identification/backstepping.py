@@ -257,7 +257,8 @@ class AdaptiveBackstepping(Controller):
                 loops.append(("B2 (rate_bound[1])", wB ** 2))
             for name, w2 in loops:
                 if w2 * dt > a:
-                    raise InputError(f"dt must be <= estimator_pole / omega^2 = {a / w2:.3g} s with sampled=True "
+                    raise InputError(f"dt must be <= estimator_pole / omega^2 = {a / w2:.3g} s "
+                                     f"with sampled=True "
                                      f"(forward Euler of the identifier loop of {name}, omega^2 = {w2:.3g}); "
                                      f"got dt = {dt:g}: run the identifier as a continuous law "
                                      f"(sampled=False) or at a higher rate")
