@@ -144,3 +144,26 @@ def rate_box(lower: np.ndarray, upper: np.ndarray, step, u_prev, fixed=None
             f"u_prev must be within rate_limit * dt of the position limits; actuator {i} has "
             f"u_prev = {up[i]:.6g} outside [{lower[i] - step[i]:.6g}, {upper[i] + step[i]:.6g}]")
     return lo, hi
+
+
+def diagonal_weight(weight, m: int, name: str = "weight") -> np.ndarray:
+    """A call-time diagonal weight: m positive finite entries, from a vector or a diagonal matrix."""
+    arr = numeric_array(name, weight, float, "vector of m positive entries or a diagonal matrix")
+    if arr.ndim == 2:
+        if arr.shape != (m, m):
+            raise ShapeError(f"{name} must be {m} positive entries or a diagonal {m} x {m} matrix; "
+                             f"got {describe(arr)}")
+        d = np.diag(arr).copy()
+        if not np.array_equal(arr, np.diag(d)):
+            raise InputError(f"{name} at call time must be diagonal; it has off-diagonal entries "
+                             f"(build a Constrained with a full weight instead)")
+        arr = d
+    elif arr.shape != (m,):
+        raise ShapeError(f"{name} must be {m} positive entries or a diagonal {m} x {m} matrix; "
+                         f"got {describe(arr)}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} must be finite; it holds NaN or Inf")
+    if not np.all(arr > 0):
+        i = int(np.flatnonzero(~(arr > 0))[0])
+        raise InputError(f"{name} must have positive diagonal entries; entry {i} is {arr[i]:.6g}")
+    return arr

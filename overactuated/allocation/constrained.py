@@ -157,6 +157,8 @@ class Constrained:
     ('exact', True)
     >>> alloc(np.array([0.5, 0.2, -0.1]), B=0.9 * m.B).status  # a call-time B
     'exact'
+    >>> alloc(np.array([0.5, 0.2, -0.1]), weight=[1.0, 1.0, 4.0, 4.0]).status  # a call-time W
+    'exact'
     """
 
     def __init__(self, B, lower, upper, *, weight=None, effort_weight=None, axis_weight=None, preferred=None,
@@ -195,6 +197,10 @@ class Constrained:
             T[:, g] = self.axis_weight[np.ix_(g, g)]
             levels_T.append(T)
         self._problem = Problem(B, levels_T, Hu, self.preferred, self.fixed, lower, upper)
+        # a diagonal effort admits a call-time diagonal weight (see _weighted)
+        diag = np.diag(Hu)
+        self._effort_diag = diag.copy() if np.array_equal(Hu, np.diag(diag)) else None
+        self._preferred_set = bool(np.any(self.preferred != 0))
         self._sls = self._wls = None
         self._fast = None  # the one of them in use
         if solver == "daqp":
@@ -259,36 +265,52 @@ class Constrained:
 
     # --- one call ----------------------------------------------------------------------------
 
-    def __call__(self, v, u_prev=None, *, B=None) -> AllocationResult:
+    def __call__(self, v, u_prev=None, *, B=None, weight=None) -> AllocationResult:
         """Allocate the demand ``v`` (n,), within the rate limits from ``u_prev`` (m,) if given.
 
         ``B`` replaces the effectiveness matrix for this call only (same shape; the
-        solver workspace is kept).
+        solver workspace is kept). ``weight`` replaces the ``W`` of ``B_W^+`` for this
+        call only; it must be diagonal, given as its m positive diagonal entries or as a
+        diagonal matrix (a state-dependent weight, e.g. trained weighting). It needs an
+        allocator built with a diagonal (or no) ``weight``/``effort_weight`` and no
+        ``preferred``: the call then solves the same problem in scaled commands
+        ``u = s z``, ``s_i = sqrt(w_i / w0_i)`` (``w0`` the built weight), whose effort is
+        the built one: ``B s``, the box divided by ``s`` (see :meth:`_weighted`).
         """
         if type(v) is not np.ndarray or v.dtype != np.float64 or v.shape != self._v_shape:
-            v = checks.demand(v, self._shape[0])
-        # One pass gives the finiteness check and the size sum |v| the certificates scale with
-        # (a NaN or Inf makes it non-finite; a finite sum that overflowed is re-checked).
-        size = sum(map(abs, v.tolist()))
-        if not isfinite(size):
             v = checks.demand(v, self._shape[0])
         if B is None or B is self.B:
             Bc = self.B
             B = None
-            B_size = 0.0
         else:
             if type(B) is not np.ndarray or B.dtype != np.float64 or B.shape != self._shape:
                 B = checks.call_matrix(B, self._shape)
-            # one reduction: the finiteness check and the size the solver scales B with
-            B_size = float(np.abs(B).sum())
-            if not isfinite(B_size):
-                B = checks.call_matrix(B, self._shape)  # raises on NaN/Inf; else the sum overflowed
-                B_size = float(np.abs(B).max())
             Bc = B
         if u_prev is None or self.step is None:
             lo, hi = self.lower, self.upper
         else:
             lo, hi = self.limits(u_prev)
+        if weight is not None:
+            return self._weighted(v, Bc, lo, hi, weight)
+        return self._allocate(v, B, Bc, lo, hi)
+
+    def _allocate(self, v, B, Bc, lo, hi) -> AllocationResult:
+        """The result for a checked demand, matrix and box.
+
+        ``B`` is None for the built matrix (``Bc is self.B``), else the call-time matrix.
+        """
+        # One pass gives the finiteness check and the size sum |v| the certificates scale with
+        # (a NaN or Inf makes it non-finite; a finite sum that overflowed is re-checked).
+        size = sum(map(abs, v.tolist()))
+        if not isfinite(size):
+            v = checks.demand(v, self._shape[0])
+        B_size = 0.0
+        if B is not None:
+            # one reduction: the finiteness check and the size the solver scales B with
+            B_size = float(np.abs(B).sum())
+            if not isfinite(B_size):
+                B = checks.call_matrix(B, self._shape)  # raises on NaN/Inf; else the sum overflowed
+                B_size = float(np.abs(B).max())
         fast = self._fast
         ans = None
         if fast is not None:
@@ -319,12 +341,36 @@ class Constrained:
             status = None
         if status is None:
             status = status_of(Bc, u, v)
+        return self._result(u, status, its, solver, Bc, v, lo, hi)
+
+    def _result(self, u, status, its, solver, Bc, v, lo, hi) -> AllocationResult:
         # build_result inlined (a real-time call): the fields of AllocationResult
         obj = _new(AllocationResult)
         _setattr(obj, "__dict__", {"u": u, "status": status, "iterations": its, "solver": solver, "B": Bc,
                                    "v": v, "lower": self.lower, "upper": self.upper, "box_lower": lo,
                                    "box_upper": hi})
         return obj
+
+    def _weighted(self, v, Bc, lo, hi, weight):
+        """A call-time diagonal ``weight`` by scaling the commands (see :meth:`__call__`).
+
+        With ``u = s z`` the effort ``u^T diag(w)^{-1} u`` is ``z^T diag(w0)^{-1} z``
+        when ``s^2 = w / w0``, ``B u = (B diag(s)) z`` and ``lo <= u <= hi`` is
+        ``lo / s <= z <= hi / s``: the built problem in ``z``. A failed actuator's
+        ``lo == hi`` stays a point. ``u`` is clipped to the box afterwards (the scaling
+        back can leave it an ulp outside) and its status judged on ``B u = v``.
+        """
+        if self._effort_diag is None:
+            raise InputError("weight at call time needs a Constrained built with a diagonal (or no) "
+                             "weight or effort_weight; this one was built with a full effort matrix")
+        if self._preferred_set:
+            raise InputError("weight at call time needs a Constrained built without preferred "
+                             "(the preferred command would change with the weight)")
+        w = checks.diagonal_weight(weight, self._shape[1])
+        s = np.sqrt(w * self._effort_diag)
+        scaled = self._allocate(v, Bc * s, Bc * s, lo / s, hi / s)
+        u = np.minimum(np.maximum(s * scaled.u, lo), hi)
+        return self._result(u, status_of(Bc, u, v), scaled.iterations, scaled.solver, Bc, v, lo, hi)
 
     def _fallback(self, v, lo, hi, Bc):
         """Certified active-set solve, then the CVXPY reference (module docstring)."""

@@ -14,8 +14,8 @@ measured, then fixed two ways, with actuator limits the unweighted law would vio
 (80 % of its largest peak, on every actuator): bounded weights
 (:meth:`~overactuated.tracking.TrainedWeights.bounded`, pseudo-inverse; :data:`BOUNDS`), and constrained
 allocation (:class:`overactuated.allocation.Constrained` per period with the current
-``B_p``, from Python at 1 kHz; with trained weights the allocator is rebuilt in the periods
-where a limit binds, see :func:`overactuated.tracking.track`).
+``B_p``, from Python at 1 kHz; a trained diagonal weight goes to the same allocator as a
+call-time ``weight=`` in the periods where a limit binds, see :func:`overactuated.tracking.track`).
 """
 
 from __future__ import annotations

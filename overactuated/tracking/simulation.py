@@ -206,11 +206,12 @@ def _constrained_loop(robot, law, reference, x0, z0, steps, dt):
     """Sampled-data loop with :class:`overactuated.allocation.Constrained` (module notes).
 
     With a constant weight one allocator serves the whole run (``B = B_p`` per call). A
-    state-dependent weight changes the allocation problem's effort every period, and
-    ``Constrained`` fixes its weight at construction: then the weighted pseudo-inverse
-    answer ``u_W`` is used whenever it lies inside the limits (it is the exact
-    constrained answer then: the minimum-effort point of ``B_p u = v`` is feasible), and
-    an allocator with the current weight is built only for the periods where a limit binds.
+    state-dependent weight changes the allocation problem's effort every period. The
+    weighted pseudo-inverse answer ``u_W`` is used whenever it lies inside the limits (it
+    is the exact constrained answer then: the minimum-effort point of ``B_p u = v`` is
+    feasible). Where a limit binds, a diagonal weight (trained weighting without pairs)
+    goes to one allocator as a call-time ``weight=``; a full one (with pairs) needs an
+    allocator built with it for that period.
     """
     from ..allocation import Constrained
     from .hold import BufferedCall, plant_step
@@ -240,7 +241,14 @@ def _constrained_loop(robot, law, reference, x0, z0, steps, dt):
                 if np.all(u_w >= lower) and np.all(u_w <= upper):
                     U[k] = u_w
                 else:
-                    U[k] = Constrained(B_p, lower, upper, weight=W.T.copy(), precompute=0)(v).u
+                    W = W.T                  # CasADi's column-major matrix
+                    d = np.diag(W).copy()
+                    if np.array_equal(W, np.diag(d)):
+                        if alloc is None:
+                            alloc = Constrained(B_p.copy(), lower, upper, precompute=0)
+                        U[k] = alloc(v.copy(), B=B_p.copy(), weight=d).u
+                    else:
+                        U[k] = Constrained(B_p, lower, upper, weight=W.copy(), precompute=0)(v).u
             else:
                 if alloc is None:
                     alloc = Constrained(B_p.copy(), lower, upper,
