@@ -1,6 +1,7 @@
 """Benchmark: first-order EsA against scipy.signal.place_poles and SLICOT SB01BD.
 
 Run: ``.venv/bin/python benchmarks/esa.py [--sizes 10 50 100 200] [--repeat 3] [--clock cpu|wall]``
+(``--sizes --no-certify``: the small systems only)
 
 Seeded random systems (A and B standard normal, poles -1, ..., -n), m = n/2, n,
 1.5 n, 2 n. For each method: median wall time (one BLAS thread), kappa of the
@@ -60,24 +61,36 @@ def timed(func, repeat):
     return out, statistics.median(times)
 
 
+def small_poles(n, spectrum):
+    """Real poles -1..-n, or n/2 conjugate pairs -k/2 +- k i (k = 1..n/2)."""
+    if spectrum == "real":
+        return -np.arange(1.0, n + 1)
+    k = np.arange(1.0, n // 2 + 1)
+    return np.concatenate([-k / 2 + 1j * k, -k / 2 - 1j * k])
+
+
 def small_systems(methods, repeat):
-    """Per-call medians for n = 2..10, m = n, 1.5 n, 2 n (real poles -1..-n)."""
+    """Per-call medians for n = 2..10, m = n, 1.5 n, 2 n (real poles, then complex pairs)."""
     print("\n### Small systems (m >= n): ms per call, median of", repeat)
-    print("| n | m | overactuated ms | YT ms | KNV0 ms | ours / YT time | ‖K‖ YT / ours |")
-    print("|---|---|---|---|---|---|---|")
-    worst = 0.0
-    for n in (2, 4, 6, 10):
+    print("| spectrum | n | m | overactuated ms | YT ms | KNV0 ms | ours / YT time | ‖K‖ YT / ours |")
+    print("|---|---|---|---|---|---|---|---|")
+    worst = {}
+    for spectrum, n in [("real", n) for n in (2, 4, 6, 10)] + [("complex", n) for n in (2, 4, 6, 10)]:
         for m in sorted({n, (3 * n) // 2, 2 * n}):
             rng = np.random.default_rng(n * 100 + m)
             A, B = rng.standard_normal((n, n)), rng.standard_normal((n, m))
-            poles = -np.arange(1.0, n + 1)
+            poles = small_poles(n, spectrum)
             res, t = timed(lambda A=A, B=B, poles=poles: assign(A, B, poles), repeat)
             fsf, t_yt = timed(lambda A=A, B=B, poles=poles: place_poles(A, B, poles, method="YT"), repeat)
-            _, t_knv = timed(lambda A=A, B=B, poles=poles: place_poles(A, B, poles, method="KNV0"), repeat)
-            worst = max(worst, t)
-            print(f"| {n} | {m} | {1e3 * t:.3f} | {1e3 * t_yt:.3f} | {1e3 * t_knv:.3f} | {t / t_yt:.1f}x | "
-                  f"{np.linalg.norm(fsf.gain_matrix) / res.gain_norm:.2f} |")
-    print(f"  slowest call: {1e3 * worst:.3f} ms (goal <= 2 ms)")
+            t_knv = float("nan")   # KNV0 takes real poles only
+            if spectrum == "real":
+                _, t_knv = timed(lambda A=A, B=B, poles=poles: place_poles(A, B, poles, method="KNV0"),
+                                 repeat)
+            worst[spectrum] = max(worst.get(spectrum, 0.0), t)
+            print(f"| {spectrum} | {n} | {m} | {1e3 * t:.3f} | {1e3 * t_yt:.3f} | {1e3 * t_knv:.3f} | "
+                  f"{t / t_yt:.1f}x | {np.linalg.norm(fsf.gain_matrix) / res.gain_norm:.2f} |")
+    for spectrum, t in worst.items():
+        print(f"  slowest call, {spectrum} poles: {1e3 * t:.3f} ms (goal <= 2 ms)")
 
 
 def acker_cases(repeat):
@@ -142,7 +155,8 @@ def fmt(x, spec):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 50, 100, 200])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[10, 50, 100, 200],
+                    help="sizes of the main table (none: only the small systems)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-certify", action="store_true")

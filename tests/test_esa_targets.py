@@ -173,3 +173,59 @@ def test_studies_quick(tmp_path):
             assert row["bound"] <= row["min-gain"] * (1 + 1e-6)
     assert (tmp_path / "esa-2d" / "esa_2d.png").exists()
     assert (tmp_path / "esa-targets" / "esa_targets.png").exists()
+
+
+@pytest.mark.parametrize("poles, expected", [
+    ([-1.0, -2.0, -3.0, -4.0], 0),                        # distinct real poles: no symmetry
+    ([-1 + 2j, -1 - 2j, -3.0, -2.0], 1),                  # a rotation inside the pair's plane
+    ([-1 + 2j, -1 - 2j, -3 + 1j, -3 - 1j, -2.0], 2),
+    ([-2.0, -2.0, -2.0, -5.0], 3),                        # a repeated pole: so(3) in its eigenspace
+    ([-1 + 2j, -1 - 2j, -1 + 2j, -1 - 2j], 4),            # a repeated pair: u(2)
+])
+def test_symmetries_of_the_gain_objective(poles, expected):
+    from scipy.linalg import expm
+
+    from overactuated.esa.orthogonal import _from_coords, _skew_basis
+    from overactuated.esa.targets import RotatedGain
+
+    rng = np.random.default_rng(0)
+    n = len(poles)
+    T, _ = real_block_form(np.array(poles, dtype=complex))
+    A, B = rng.standard_normal((n, n)), rng.standard_normal((n, n + 2))
+    model = RotatedGain(A, gain_metric(B, None), T)
+    N = model.symmetry
+    assert N.shape[0] == expected
+    if expected:
+        np.testing.assert_allclose(N @ N.T, np.eye(expected), atol=1e-12)
+        iu = _skew_basis(n)[1]
+        Q = np.linalg.qr(rng.standard_normal((n, n)))[0]
+        for z in N:
+            X = _from_coords(z, iu, n)
+            np.testing.assert_allclose(X @ T, T @ X, atol=1e-12)
+            assert abs(np.linalg.norm(X) - 1.0) <= 1e-12
+            # f(Q expm(t X)) = f(Q) along the symmetry
+            assert abs(model.value(Q @ expm(0.7 * X)) - model.value(Q)) <= 1e-12 * model.value(Q)
+
+
+def test_dense_steps_leave_the_symmetries_out():
+    # Complex pairs make the objective invariant along rotations inside each pair's plane.
+    # Away from the optimum the chart's curvature there is of the order of the gradient and
+    # of either sign; without leaving those directions out, the dense trust-region step
+    # spun along them at the radius and converged linearly (69 iterations over the three
+    # starts of this seeded system, against 36 now, to the same optimum).
+    rng = np.random.default_rng(1)
+    n = 10
+    A, B = rng.standard_normal((n, n)), rng.standard_normal((n, n))
+    rng.uniform(1, 5, n)   # (a discarded draw: the system as first measured)
+    poles = np.concatenate([-1 - 1j * np.arange(1, 3), -1 + 1j * np.arange(1, 3), -rng.uniform(1, 5, 6)])
+    res = min_gain_target(A, B, poles)
+    assert res.iterations <= 45
+    assert res.gradient <= 1e-8
+    # the same optimum as a multistart of the general trust-region path
+    from scipy.stats import ortho_group
+
+    T, _ = real_block_form(poles)
+    Mm = gain_metric(B, None)
+    starts = [ortho_group.rvs(n, random_state=k) for k in range(6)]
+    brute = minimize_orthogonal(gain_objective(A, Mm, T), starts, hess=gain_hessian(A, Mm, T))
+    assert res.value <= np.sqrt(brute.value) * (1 + 1e-9)

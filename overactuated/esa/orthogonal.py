@@ -390,7 +390,10 @@ class LocalModel:
     ``hvp(X)``: the Hessian of that chart at 0 applied to skew ``X`` (a stack
     ``(k, n, n)`` of them for the dense step). ``pinv(R)``: an approximate inverse
     Hessian (symmetric positive definite) applied to skew ``R``, or None.
-    ``value(Q)``: the objective at any orthogonal ``Q``.
+    ``value(Q)``: the objective at any orthogonal ``Q``. Optionally ``symmetry``: an
+    orthonormal basis ``(r, n(n-1)/2)``, in the coordinates of the dense step, of the
+    generators ``X`` with ``f(Q expm(t X)) = f(Q)`` for every ``Q`` and ``t`` (the
+    dense step leaves them out, see :func:`_dense_step`).
     """
 
 
@@ -422,6 +425,8 @@ def trust_region(model, Q: np.ndarray, *, maxiter: int = 5000, rtol: float = 1e-
     eye = np.eye(n)
     radius = None
     basis = _skew_basis(n) if dense else None
+    # the directions the objective is invariant along are left out of the dense step
+    keep = _complement(getattr(model, "symmetry", None), basis) if dense else None
     it = 0
     while it < maxiter:
         it += 1
@@ -433,7 +438,7 @@ def trust_region(model, Q: np.ndarray, *, maxiter: int = 5000, rtol: float = 1e-
         if dense:
             if radius is None:
                 radius = _RADIUS0
-            eta, model_decrease, boundary = _dense_step(model, grad, basis, radius)
+            eta, model_decrease, boundary = _dense_step(model, grad, basis, radius, keep)
         else:
             if radius is None:
                 # the length of a preconditioned gradient step, at most _RADIUS0
@@ -492,12 +497,28 @@ def _skew_basis(n: int):
     return _BASES[n]
 
 
-def _dense_step(model, grad, basis, radius):
+def _complement(symmetry, basis):
+    """Orthonormal basis ``(k, k - r)`` of the coordinates orthogonal to ``symmetry`` (or None)."""
+    if symmetry is None or len(symmetry) == 0:
+        return None
+    k = basis[0].shape[0]
+    # the last k - r left singular vectors of the (k, r) symmetry basis span its complement
+    U = np.linalg.svd(np.asarray(symmetry, float).T, full_matrices=True)[0]
+    return U[:, len(symmetry):k]
+
+
+def _dense_step(model, grad, basis, radius, keep=None):
     """Exact trust-region step ``min <g, X> + <X, H X>/2, ||X||_F <= radius`` (small n).
 
     In the coordinates ``z = sqrt(2) x_ij`` of the basis (``||X||_F = ||z||``) the
     model is ``c^T z + z^T G z / 2`` with ``c = sqrt(2) grad_ij`` and
-    ``G_kl = (H E_l)_{i_k j_k}``. A positive definite ``G`` whose Newton step fits
+    ``G_kl = (H E_l)_{i_k j_k}``. With ``keep`` (an orthonormal basis ``P`` of the
+    coordinates orthogonal to the objective's symmetries) the step is solved in
+    ``z = P y``: along a symmetry both the gradient and the curvature vanish at a
+    critical point, but away from it the chart's curvature there is of the order of
+    the gradient and of either sign, and a slightly negative value sends the step to
+    the boundary along a direction that changes nothing (linear instead of quadratic
+    convergence). A positive definite ``G`` whose Newton step fits
     is taken as is (a Cholesky test); otherwise the boundary step solves the
     secular equation of Moré and Sorensen on the eigenvalues of ``G`` to 1 % of the
     radius (the "hard case" is met by the boundary point along the lowest
@@ -509,6 +530,18 @@ def _dense_step(model, grad, basis, radius):
     G = HE[:, iu[0], iu[1]].T
     G = 0.5 * (G + G.T)
     c = np.sqrt(2.0) * grad[iu]
+    if keep is not None:
+        G = keep.T @ G @ keep
+        G = 0.5 * (G + G.T)
+        c = keep.T @ c
+    z, decrease, boundary = _dense_solve(G, c, radius)
+    if keep is not None:
+        z = keep @ z
+    return _from_coords(z, iu, n), decrease, boundary
+
+
+def _dense_solve(G, c, radius):
+    """``(z, decrease, boundary)``: the trust-region subproblem of :func:`_dense_step`."""
     try:
         L = np.linalg.cholesky(G)
     except np.linalg.LinAlgError:
@@ -516,7 +549,7 @@ def _dense_step(model, grad, basis, radius):
     if L is not None:
         z = -_dpotrs(L, c, lower=1)[0]
         if np.dot(z, z) <= radius * radius:
-            return _from_coords(z, iu, n), -0.5 * float(np.dot(c, z)), False
+            return z, -0.5 * float(np.dot(c, z)), False
     w, V = np.linalg.eigh(G)
     a = V.T @ c
     wmax = max(abs(w[0]), abs(w[-1]), 1e-300)
@@ -528,7 +561,7 @@ def _dense_step(model, grad, basis, radius):
         keep = w > 1e-9 * wmax
         z = np.where(keep, -a / np.where(keep, w, 1.0), 0.0)
         if np.dot(z, z) <= radius * radius:
-            return _from_coords(V @ z, iu, n), -0.5 * float(np.dot(a, z)), False
+            return V @ z, -0.5 * float(np.dot(a, z)), False
     lower = max(0.0, -w[0])
     lam = lower + 1e-10 * max(abs(w[0]), abs(w[-1]), 1e-300)
     for k in range(50):
@@ -546,7 +579,7 @@ def _dense_step(model, grad, basis, radius):
         lam_new = lam + (zn / radius - 1.0) * zn * zn / np.dot(a * a, 1.0 / d ** 3)
         lam = max(lam_new, 0.5 * (lam + lower))
     decrease = -(float(a @ z) + 0.5 * float(np.dot(w * z, z)))
-    return _from_coords(V @ z, iu, n), decrease, True
+    return V @ z, decrease, True
 
 
 def _from_coords(z, iu, n):

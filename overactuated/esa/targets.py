@@ -24,6 +24,7 @@ Its Euclidean gradient is ``-2 (M R Q T^T + R^T M Q T)``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
@@ -31,7 +32,7 @@ import scipy.linalg as sla
 from ..errors import InputError
 from ..linalg import weighted_pinv
 from ..validation import conjugate_pairs
-from .orthogonal import nearest_orthogonal, trust_region
+from .orthogonal import _skew_basis, nearest_orthogonal, trust_region
 
 #: The target names, the same for first- and second-order EsA.
 TARGETS = ("min-gain", "range-of-b", "open-loop", "identity")
@@ -332,6 +333,28 @@ class RotatedGain:
         mu, self.U_M = np.linalg.eigh(Mmat)
         self.mu = np.maximum(mu, 1e-300 * max(mu[-1], 1e-300))
         self.denom = self.mu[:, None] + self.mu[None, :]
+
+    @cached_property
+    def symmetry(self) -> np.ndarray:
+        """Orthonormal basis ``(r, n(n-1)/2)`` of the skew ``X`` with ``X T = T X``.
+
+        ``f`` depends on ``Q`` only through ``Q T Q^T``, so it is invariant along them:
+        a rotation inside the plane of a conjugate pair, or inside the eigenspace of a
+        repeated pole. In the coordinates of the dense trust-region step
+        (:func:`overactuated.esa.orthogonal.trust_region`: ``z = sqrt(2) x_ij``, i < j,
+        in which ``||X||_F = ||z||``): the null space of ``z -> [X(z), T]``, from one SVD
+        of an ``n^2 x n(n-1)/2`` matrix (the dense step runs only for small n).
+        """
+        T = self.T
+        n = T.shape[0]
+        t = np.diag(T)
+        if not np.any(T - np.diag(t)) and np.unique(t).size == n:
+            return np.zeros((0, n * (n - 1) // 2))   # distinct real poles: none (and no SVD)
+        E, _ = _skew_basis(n)
+        C = (E @ T - T @ E).reshape(E.shape[0], -1) / np.sqrt(2.0)   # rows: generators
+        _, sv, Vt = np.linalg.svd(C.T, full_matrices=False)
+        rank = int(np.sum(sv > 1e-12 * max(float(sv[0]), 1e-300)))
+        return Vt[rank:]
 
     def value(self, Q: np.ndarray) -> float:
         R = self.A - self.bt.right(Q) @ Q.T
