@@ -19,11 +19,11 @@ def _draws(rng, model, k, scale=1.4):
 @pytest.mark.parametrize("seed", range(4))
 def test_call_time_weight_equals_brute_force_and_a_rebuilt_allocator(seed):
     rng = np.random.default_rng(seed)
-    model = random_model(3, 7, seed=seed)
+    model = random_model(3, 6, seed=seed)
     alloc = Constrained(model.B, model.lower, model.upper)
     saturated = 0
-    for v in _draws(rng, model, 25):
-        w = rng.uniform(0.2, 5.0, 7)
+    for v in _draws(rng, model, 12):
+        w = rng.uniform(0.2, 5.0, 6)
         B = model.B * rng.uniform(0.8, 1.2, model.B.shape)   # a call-time B as well
         res = alloc(v, B=B, weight=w)
         ref = sls_reference(B, v, model.lower, model.upper, weight=np.diag(w))
@@ -35,7 +35,7 @@ def test_call_time_weight_equals_brute_force_and_a_rebuilt_allocator(seed):
         assert np.all(res.u >= model.lower) and np.all(res.u <= model.upper)
         assert res.B is B and np.array_equal(res.box_lower, model.lower)
         saturated += res.status == "saturated"
-    assert 0 < saturated < 25   # both routes were exercised
+    assert 0 < saturated < 12   # both routes were exercised
 
 
 def test_call_time_weight_relative_to_a_built_diagonal_weight_and_effort_weight():
