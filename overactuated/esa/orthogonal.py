@@ -390,10 +390,10 @@ class LocalModel:
     ``hvp(X)``: the Hessian of that chart at 0 applied to skew ``X`` (a stack
     ``(k, n, n)`` of them for the dense step). ``pinv(R)``: an approximate inverse
     Hessian (symmetric positive definite) applied to skew ``R``, or None.
-    ``value(Q)``: the objective at any orthogonal ``Q``. Optionally ``symmetry``: an
-    orthonormal basis ``(r, n(n-1)/2)``, in the coordinates of the dense step, of the
-    generators ``X`` with ``f(Q expm(t X)) = f(Q)`` for every ``Q`` and ``t`` (the
-    dense step leaves them out, see :func:`_dense_step`).
+    ``value(Q)``: the objective at any orthogonal ``Q``. Optionally ``generators``:
+    a stack ``(r, n, n)`` of orthonormal skew ``X`` with ``f(Q expm(t X)) = f(Q)`` for
+    every ``Q`` and ``t``, and ``symmetry``, the same in the coordinates of the dense
+    step, which leaves them out (see :func:`_dense_step`).
     """
 
 
@@ -426,11 +426,14 @@ def trust_region(model, Q: np.ndarray, *, maxiter: int = 5000, rtol: float = 1e-
     radius = None
     basis = _skew_basis(n) if dense else None
     # the directions the objective is invariant along are left out of the dense step
+    # (see _dense_step for why). Projecting them out of the truncated-CG products was
+    # measured and not kept: there the slow end game is the inner CG (see the README)
     keep = _complement(getattr(model, "symmetry", None), basis) if dense else None
+    hvp = model.hvp
+    pinv = getattr(model, "pinv", None) or _identity
     it = 0
     while it < maxiter:
         it += 1
-        pinv = getattr(model, "pinv", None) or _identity
         ref = max(abs(f), floor)
         gnorm = np.sqrt(float(np.vdot(grad, grad)))
         if gnorm <= 1e-3 * np.sqrt(rtol) * ref:
@@ -444,7 +447,7 @@ def trust_region(model, Q: np.ndarray, *, maxiter: int = 5000, rtol: float = 1e-
                 # the length of a preconditioned gradient step, at most _RADIUS0
                 pg = pinv(grad)
                 radius = min(max(np.sqrt(float(np.vdot(pg, pg))), 1e-8), _RADIUS0)
-            eta, Heta, boundary = _truncated_cg(grad, model.hvp, pinv, radius,
+            eta, Heta, boundary = _truncated_cg(grad, hvp, pinv, radius,
                                                 maxinner=max(n * (n - 1) // 2, 1), euclidean=True)
             model_decrease = -(float(np.vdot(grad, eta)) + 0.5 * float(np.vdot(eta, Heta)))
         # Q cayley(eta / 2) = Q (2 (I - eta/2)^{-1} - I) = 2 ((I + eta/2)^{-1} Q^T)^T - Q

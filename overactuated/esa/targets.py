@@ -32,7 +32,7 @@ import scipy.linalg as sla
 from ..errors import InputError
 from ..linalg import weighted_pinv
 from ..validation import conjugate_pairs
-from .orthogonal import _skew_basis, nearest_orthogonal, trust_region
+from .orthogonal import nearest_orthogonal, trust_region
 
 #: The target names, the same for first- and second-order EsA.
 TARGETS = ("min-gain", "range-of-b", "open-loop", "identity")
@@ -297,6 +297,73 @@ def _left(P: np.ndarray, X: np.ndarray) -> np.ndarray:
     return Y.reshape(n, k, n).transpose(1, 0, 2)
 
 
+#: Largest group of equal complex poles whose commutant is computed (an SVD of s^2 x s(s-1)/2).
+_COMMUTANT_MAX = 24
+
+
+def commutant_generators(T: np.ndarray) -> np.ndarray:
+    """Orthonormal skew generators ``(r, n, n)`` of ``{X skew : X T = T X}`` for a real block form.
+
+    ``T`` is block diagonal up to a permutation, with 1 x 1 blocks (real poles) and
+    2 x 2 blocks ``[[a, b], [-b, a]]`` (conjugate pairs) at any two positions
+    (:func:`real_block_form` keeps the order of the poles). ``X`` vanishes between
+    blocks of different poles (a Sylvester equation with disjoint spectra), so the
+    commutant is found per group of equal poles: every skew pair for a repeated real
+    pole; for pairs, the null space of the commutator restricted to the group (one
+    small SVD; a group of more than ``_COMMUTANT_MAX`` indices is left out, which
+    only forgoes the speed-up). Used by the trust-region steps to leave out the
+    directions the min-gain objective is invariant along.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> T, _ = real_block_form(np.array([-1 + 2j, -1 - 2j, -3.0, -3.0]))
+    >>> G = commutant_generators(T)
+    >>> G.shape                       # the pair's own rotation and the repeated pole's
+    (2, 4, 4)
+    >>> bool(np.allclose(G @ T, T @ G))
+    True
+    """
+    n = T.shape[0]
+    groups: dict = {}
+    seen = np.zeros(n, bool)
+    for i in range(n):
+        if seen[i]:
+            continue
+        partner = [j for j in np.flatnonzero(T[i]) if j != i]
+        block = (i,) if not partner else (i, int(partner[0]))
+        seen[list(block)] = True
+        key = (T[i, i], 0.0 if len(block) == 1 else abs(T[block[0], block[1]]))
+        groups.setdefault(key, []).extend(block)
+    out = []
+    for (_, imag), idx in groups.items():
+        s = len(idx)
+        if s < 2:
+            continue
+        idx = np.array(sorted(idx))
+        iu = np.triu_indices(s, 1)
+        if imag == 0.0:
+            null = np.eye(iu[0].size)          # T = t I on the group: every skew pair
+        elif s <= _COMMUTANT_MAX:
+            Tg = T[np.ix_(idx, idx)]
+            E = np.zeros((iu[0].size, s, s))
+            k = np.arange(iu[0].size)
+            E[k, iu[0], iu[1]] = 1.0
+            E[k, iu[1], iu[0]] = -1.0
+            C = (E @ Tg - Tg @ E).reshape(k.size, -1)
+            _, sv, Vt = np.linalg.svd(C.T, full_matrices=False)
+            null = Vt[int(np.sum(sv > 1e-12 * max(float(sv[0]), 1e-300))):]
+        else:
+            continue
+        for z in null:
+            X = np.zeros((n, n))
+            x = z / np.sqrt(2.0)                # ||X||_F = ||z|| = 1
+            X[idx[iu[0]], idx[iu[1]]] = x
+            X[idx[iu[1]], idx[iu[0]]] = -x
+            out.append(X)
+    return np.array(out).reshape(len(out), n, n)
+
+
 class RotatedGain:
     """Local model of ``f(Q) = tr(R^T M R)``, ``R = A - Q T Q^T``, in the frame of Q.
 
@@ -335,26 +402,26 @@ class RotatedGain:
         self.denom = self.mu[:, None] + self.mu[None, :]
 
     @cached_property
-    def symmetry(self) -> np.ndarray:
-        """Orthonormal basis ``(r, n(n-1)/2)`` of the skew ``X`` with ``X T = T X``.
+    def generators(self) -> np.ndarray:
+        """The objective's symmetries: skew ``X`` with ``X T = T X``, a stack ``(r, n, n)``.
 
-        ``f`` depends on ``Q`` only through ``Q T Q^T``, so it is invariant along them:
-        a rotation inside the plane of a conjugate pair, or inside the eigenspace of a
-        repeated pole. In the coordinates of the dense trust-region step
-        (:func:`overactuated.esa.orthogonal.trust_region`: ``z = sqrt(2) x_ij``, i < j,
-        in which ``||X||_F = ||z||``): the null space of ``z -> [X(z), T]``, from one SVD
-        of an ``n^2 x n(n-1)/2`` matrix (the dense step runs only for small n).
+        ``f`` depends on ``Q`` only through ``Q T Q^T``, so ``f(Q expm(t X)) = f(Q)``
+        for them: a rotation inside the plane of a conjugate pair, or inside the
+        eigenspace of a repeated pole. Orthonormal in the Frobenius product
+        (:func:`commutant_generators`).
         """
-        T = self.T
-        n = T.shape[0]
-        t = np.diag(T)
-        if not np.any(T - np.diag(t)) and np.unique(t).size == n:
-            return np.zeros((0, n * (n - 1) // 2))   # distinct real poles: none (and no SVD)
-        E, _ = _skew_basis(n)
-        C = (E @ T - T @ E).reshape(E.shape[0], -1) / np.sqrt(2.0)   # rows: generators
-        _, sv, Vt = np.linalg.svd(C.T, full_matrices=False)
-        rank = int(np.sum(sv > 1e-12 * max(float(sv[0]), 1e-300)))
-        return Vt[rank:]
+        return commutant_generators(self.T)
+
+    @cached_property
+    def symmetry(self) -> np.ndarray:
+        """:attr:`generators` in the coordinates of the dense trust-region step.
+
+        ``z = sqrt(2) x_ij`` (i < j), in which ``||X||_F = ||z||``: an orthonormal
+        ``(r, n(n-1)/2)`` basis (:func:`overactuated.esa.orthogonal.trust_region`).
+        """
+        n = self.T.shape[0]
+        iu = np.triu_indices(n, 1)
+        return np.sqrt(2.0) * self.generators[:, iu[0], iu[1]]
 
     def value(self, Q: np.ndarray) -> float:
         R = self.A - self.bt.right(Q) @ Q.T
