@@ -229,3 +229,30 @@ def test_dense_steps_leave_the_symmetries_out():
     starts = [ortho_group.rvs(n, random_state=k) for k in range(6)]
     brute = minimize_orthogonal(gain_objective(A, Mm, T), starts, hess=gain_hessian(A, Mm, T))
     assert res.value <= np.sqrt(brute.value) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_commutant_generators_span_the_commutators_null_space(seed):
+    # independent cross-check: the null space of X -> X T - T X on all skew matrices, by SVD
+    from overactuated.esa.targets import commutant_generators
+
+    rng = np.random.default_rng(seed)
+    values = [-1.0, -2.0, -1 + 2j, -3 + 1j]
+    poles = []
+    for v in rng.choice(len(values), size=int(rng.integers(3, 6))):
+        poles += [values[v]] if np.imag(values[v]) == 0 else [values[v], np.conj(values[v])]
+    poles = np.array(poles, dtype=complex)[rng.permutation(len(poles))]   # pairs interleaved
+    T, _ = real_block_form(poles)
+    n = T.shape[0]
+    G = commutant_generators(T)
+    iu = np.triu_indices(n, 1)
+    E = np.zeros((iu[0].size, n, n))
+    E[np.arange(iu[0].size), iu[0], iu[1]] = 1.0
+    E[np.arange(iu[0].size), iu[1], iu[0]] = -1.0
+    C = (E @ T - T @ E).reshape(iu[0].size, -1)
+    sv = np.linalg.svd(C, compute_uv=False)
+    dim = iu[0].size - int(np.sum(sv > 1e-12 * sv[0]))
+    assert G.shape[0] == dim
+    if dim:
+        np.testing.assert_allclose(G @ T, T @ G, atol=1e-12)
+        np.testing.assert_allclose(np.einsum("aij,bij->ab", G, G), np.eye(dim), atol=1e-12)
