@@ -368,7 +368,8 @@ class Constrained:
                              "(the preferred command would change with the weight)")
         w = checks.diagonal_weight(weight, self._shape[1])
         s = np.sqrt(w * self._effort_diag)
-        scaled = self._allocate(v, Bc * s, Bc * s, lo / s, hi / s)
+        Bs = Bc * s
+        scaled = self._allocate(v, Bs, Bs, lo / s, hi / s)
         u = np.minimum(np.maximum(s * scaled.u, lo), hi)
         return self._result(u, status_of(Bc, u, v), scaled.iterations, scaled.solver, Bc, v, lo, hi)
 

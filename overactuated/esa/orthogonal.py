@@ -426,10 +426,9 @@ def trust_region(model, Q: np.ndarray, *, maxiter: int = 5000, rtol: float = 1e-
     radius = None
     basis = _skew_basis(n) if dense else None
     # the directions the objective is invariant along are left out of the dense step
-    # (see _dense_step for why). Projecting them out of the truncated-CG products was
-    # measured and not kept: there the slow end game is the inner CG (see the README)
+    # (see _dense_step for why); projecting them out of the truncated-CG products too was
+    # measured and not kept (it did not shorten the CG path's end game)
     keep = _complement(getattr(model, "symmetry", None), basis) if dense else None
-    hvp = model.hvp
     pinv = getattr(model, "pinv", None) or _identity
     it = 0
     while it < maxiter:
@@ -447,7 +446,7 @@ def trust_region(model, Q: np.ndarray, *, maxiter: int = 5000, rtol: float = 1e-
                 # the length of a preconditioned gradient step, at most _RADIUS0
                 pg = pinv(grad)
                 radius = min(max(np.sqrt(float(np.vdot(pg, pg))), 1e-8), _RADIUS0)
-            eta, Heta, boundary = _truncated_cg(grad, hvp, pinv, radius,
+            eta, Heta, boundary = _truncated_cg(grad, model.hvp, pinv, radius,
                                                 maxinner=max(n * (n - 1) // 2, 1), euclidean=True)
             model_decrease = -(float(np.vdot(grad, eta)) + 0.5 * float(np.vdot(eta, Heta)))
         # Q cayley(eta / 2) = Q (2 (I - eta/2)^{-1} - I) = 2 ((I + eta/2)^{-1} Q^T)^T - Q
