@@ -92,3 +92,20 @@ def test_call_time_weight_is_checked_by_name():
     # the identity weight at call time is the built problem (through the call-time-B route,
     # so equal to rounding)
     assert np.abs(alloc(v, weight=np.ones(4)).u - alloc(v).u).max() <= 1e-14
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e9])
+def test_call_time_weight_and_its_reference_are_scale_free(scale):
+    # B, the limits and the weight each scaled: the same commands, scaled, and the same status
+    rng = np.random.default_rng(5)
+    model = random_model(3, 6, seed=2)
+    unit = Constrained(model.B, model.lower, model.upper)
+    big = Constrained(scale * model.B, scale * model.lower, scale * model.upper)
+    for v in _draws(rng, model, 8):
+        w = rng.uniform(0.2, 5.0, 6)
+        a, b = unit(v, weight=w), big(scale * scale * v, weight=scale * w)
+        assert np.abs(b.u / scale - a.u).max() <= 1e-12 * (1.0 + np.abs(a.u).max())
+        assert a.status == b.status
+        ref = sls_reference(scale * model.B, scale * scale * v, scale * model.lower, scale * model.upper,
+                            weight=np.diag(w))
+        assert np.abs(ref / scale - a.u).max() <= 1e-9 * (1.0 + np.abs(a.u).max())

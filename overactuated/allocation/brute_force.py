@@ -29,9 +29,29 @@ def lexicographic_bruteforce(levels, lower, upper, *, tol=1e-10):
 
     ``levels`` is a list of ``(C, d)``; the last level must be strictly convex in u
     (full column rank C) so that the answer is unique. Returns u.
+
+    The enumeration runs in normalised units (u by the size of the box, each level by
+    the size of its terms; neither changes a level's minimisers), so that ``tol`` and
+    the feasibility and tie tests are relative to the problem's scale: a problem and
+    its copy scaled by any factor get the same answer, scaled.
     """
     lower = np.asarray(lower, float)
     upper = np.asarray(upper, float)
+    su = max(float(np.abs(lower).max(initial=0.0)), float(np.abs(upper).max(initial=0.0)))
+    su = su if su > 0 else 1.0
+    lower, upper = lower / su, upper / su
+    scaled = []
+    for C, d in levels:
+        C = np.asarray(C, float) * su
+        d = np.asarray(d, float)
+        c = max(float(np.abs(C).max(initial=0.0)), float(np.abs(d).max(initial=0.0)))
+        c = c if c > 0 else 1.0
+        scaled.append((C / c, d / c))
+    return su * _enumerate(scaled, lower, upper, tol)
+
+
+def _enumerate(levels, lower, upper, tol):
+    """:func:`lexicographic_bruteforce` on a normalised problem (box and levels of size 1)."""
     m = lower.size
     fixed_always = lower == upper
     choices = [("L",) if fixed_always[i] else ("L", "U", "F") for i in range(m)]
@@ -40,8 +60,6 @@ def lexicographic_bruteforce(levels, lower, upper, *, tol=1e-10):
     e = np.zeros(0)
     u_best = None
     for C, d in levels:
-        C = np.asarray(C, float)
-        d = np.asarray(d, float)
         best = np.inf
         best_free = -1
         u_best = None
@@ -85,8 +103,12 @@ def lexicographic_bruteforce(levels, lower, upper, *, tol=1e-10):
                 u_best = u.copy()
         if u_best is None:
             raise ComputationError("no feasible active set found: the limits or levels are inconsistent")
-        E = np.vstack([E, C])
-        e = np.concatenate([e, C @ u_best])
+        # the next levels hold this level's achieved C u, a row block normalised on its own
+        # (a level dominated by an unattainable d has a small C after the level scaling)
+        cs = float(np.abs(C).max(initial=0.0))
+        cs = cs if cs > 0 else 1.0
+        E = np.vstack([E, C / cs])
+        e = np.concatenate([e, (C @ u_best) / cs])
     return u_best
 
 
