@@ -62,7 +62,7 @@ def timed(func, repeat):
 
 
 def small_poles(n, spectrum):
-    """Real poles -1..-n, or n/2 conjugate pairs -k/2 +- k i (k = 1..n/2)."""
+    """Real poles -1..-n, or n/2 conjugate pairs -k/2 +- k i (k = 1..n/2; n even)."""
     if spectrum == "real":
         return -np.arange(1.0, n + 1)
     k = np.arange(1.0, n // 2 + 1)
@@ -118,10 +118,10 @@ def acker_cases(repeat):
           f"{max(r[3] for r in rows):.1e}")
 
 
-def run_case(n, m, seed, repeat, methods):
+def run_case(n, m, seed, repeat, methods, spectrum="real"):
     rng = np.random.default_rng(seed)
     A, B = rng.standard_normal((n, n)), rng.standard_normal((n, m))
-    poles = -np.arange(1.0, n + 1)
+    poles = small_poles(n, spectrum)
     rows = {}
     res, t = timed(lambda: assign(A, B, poles), repeat)
     rows["overactuated"] = (t, res.kappa, res.gain_norm, pole_error(A, B, res.gain, poles))
@@ -130,7 +130,7 @@ def run_case(n, m, seed, repeat, methods):
         print(f"\n  [n={n} m={m}] min-gain: {res.iterations} trust-region iterations, "
               f"relative gradient {res.target_gradient:.1e}")
     for meth in ("KNV0", "YT"):
-        if meth not in methods:
+        if meth not in methods or (meth == "KNV0" and spectrum != "real"):
             continue
         if meth == "YT" and m < n and n > 50:
             rows[meth] = None
@@ -165,6 +165,8 @@ def main():
                     help="m / n of the systems in the main table")
     ap.add_argument("--no-small", action="store_true", help="skip the small-system and acker parts")
     ap.add_argument("--small-repeat", type=int, default=50)
+    ap.add_argument("--spectrum", choices=("real", "complex"), default="real",
+                    help="main table: poles -1..-n, or n/2 pairs -k/2 +- k i (as in the small systems)")
     args = ap.parse_args()
     global CLOCK
     CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
@@ -183,7 +185,7 @@ def main():
         for n in args.sizes:
             for m in [int(round(f * n)) for f in args.m_factors]:
                 rep = args.repeat if n <= 50 else 1
-                rows = run_case(n, m, args.seed, rep, methods)
+                rows = run_case(n, m, args.seed, rep, methods, args.spectrum)
                 table.append((n, m, rows))
                 ours = rows["overactuated"]
                 print(f"\nn = {n}, m = {m} (median of {rep})")
@@ -220,7 +222,7 @@ def main():
         if m == n:
             print(f"  n={n} m=n: place_poles YT ||K|| / ours = {rows['YT'][2] / o[2]:.2f} (goal >= 5), "
                   f"kappa - 1 = {o[1] - 1:.1e}")
-            if n <= 10 and not args.no_certify:
+            if n <= 10 and not args.no_certify and args.spectrum == "real":
                 # Where the ratio falls short, is it the optimiser or the system? The convex
                 # lower bound over all orthonormal targets answers that.
                 rng = np.random.default_rng(args.seed)
